@@ -1,0 +1,1 @@
+"""Log writers: columnar (CSV/Parquet) and, later, tlog."""

@@ -1,0 +1,29 @@
+"""The one switch between compiled and plain-Python execution of the models.
+
+Every model function is written once as plain Python over floats and numpy arrays and decorated
+with :func:`njit`. With numba installed it is compiled (cached on disk); with ``SITL_NO_JIT=1`` in
+the environment, or without numba, the very same function runs as ordinary Python (slow, but
+handy for debugging and coverage).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import TypeVar
+
+F = TypeVar("F", bound=Callable)
+
+try:  # numba is a declared dependency; the fallback keeps the code importable without it
+    import numba as _numba
+except ImportError:  # pragma: no cover - exercised only on machines without numba
+    _numba = None
+
+JIT_ENABLED = _numba is not None and os.environ.get("SITL_NO_JIT", "") not in ("1", "true", "yes")
+
+
+def njit(fn: F) -> F:
+    """Compile ``fn`` in nopython mode with an on-disk cache, or return it unchanged."""
+    if not JIT_ENABLED:
+        return fn
+    return _numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)

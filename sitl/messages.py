@@ -1,0 +1,320 @@
+"""MAVLink message records with exactly MAVLink's field names and wire units, and their builders.
+
+The records are plain ``slots`` dataclasses; ``bridges/mavlink/codec.py`` is the only place that turns
+them into pymavlink messages. The ``build_*`` functions are the one place where a SensorSample (SI)
+becomes wire units for these messages (mavlink common.xml):
+
+- HIL_SENSOR: acc [m/s^2], gyro [rad/s], mag [gauss], abs/diff pressure [hPa], pressure_alt [m],
+  temperature [degC]; ``fields_updated`` carries whole PX4 groups only for sensors with a new reading.
+- HIL_GPS: lat/lon [degE7], alt [mm], eph/epv [cm] (PX4 reads them as cm of accuracy), vel/vn/ve/vd
+  [cm/s], cog [cdeg] 0..35999 (65535 unknown), yaw [cdeg] (0 = not available).
+- HIL_STATE_QUATERNION: lat/lon [degE7], alt [mm], vx/vy/vz [cm/s], airspeeds [cm/s], acc [mG].
+- BATTERY_STATUS: voltages [mV] per cell (unused 65535), current [cA] (-1 unknown), consumed [mAh]
+  (-1 unknown), energy [hJ] (-1 unknown), remaining [%] (-1 unknown), temperature [cdegC]
+  (INT16_MAX unknown).
+
+This module must not import ``vehicle`` (the embedded autopilot imports it); the builders take any
+object with the attributes of ``vehicle.sensors.SensorSample``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+STANDARD_GRAVITY = 9.80665  # [m/s^2] for m/s^2 -> mG (duplicated from vehicle.world: layering)
+
+# HIL_SENSOR_UPDATED_FLAGS groups as PX4's simulator_mavlink requires them (every bit of a group)
+HIL_SENSOR_ACCEL = 0x7  # XACC | YACC | ZACC
+HIL_SENSOR_GYRO = 0x38  # XGYRO | YGYRO | ZGYRO
+HIL_SENSOR_MAG = 0x1C0  # XMAG | YMAG | ZMAG
+HIL_SENSOR_BARO = 0x1A00  # ABS_PRESSURE | PRESSURE_ALT | TEMPERATURE
+HIL_SENSOR_DIFF_PRESS = 0x400  # DIFF_PRESSURE
+HIL_SENSOR_RESET = 0x80000000  # full reset of the simulated sensors
+_ACCEL_GYRO = HIL_SENSOR_ACCEL | HIL_SENSOR_GYRO
+
+UINT16_MAX = 65535
+INT16_MAX = 32767
+INT16_MIN = -32768
+INT8_MAX = 127
+INT32_MAX = 2147483647
+INT32_MIN = -2147483648
+
+GPS_COG_UNKNOWN = UINT16_MAX  # HIL_GPS cog when not known
+BATTERY_VOLTAGES_LEN = 10  # BATTERY_STATUS.voltages: cells 1..10
+BATTERY_VOLTAGES_EXT_LEN = 4  # BATTERY_STATUS.voltages_ext: cells 11..14 (unused = 0)
+
+MAV_BATTERY_FUNCTION_ALL = 1
+MAV_BATTERY_TYPE_LIPO = 1
+MAV_BATTERY_CHARGE_STATE_OK = 1
+MAV_BATTERY_CHARGE_STATE_LOW = 2
+MAV_BATTERY_CHARGE_STATE_CRITICAL = 3
+MAV_BATTERY_CHARGE_STATE_EMERGENCY = 4
+MAV_BATTERY_CHARGE_STATE_FAILED = 5
+MAV_BATTERY_MODE_UNKNOWN = 0
+# charge-state thresholds on remaining [%], PX4's BAT_LOW_THR / BAT_CRIT_THR / BAT_EMERGEN_THR defaults
+BATTERY_LOW_PCT = 15.0
+BATTERY_CRITICAL_PCT = 7.0
+BATTERY_EMERGENCY_PCT = 5.0
+
+
+@dataclass(slots=True)
+class HilSensor:
+    """HIL_SENSOR (107)."""
+
+    time_usec: int  # [us]
+    xacc: float  # [m/s^2] FRD
+    yacc: float
+    zacc: float
+    xgyro: float  # [rad/s] FRD
+    ygyro: float
+    zgyro: float
+    xmag: float  # [gauss] FRD
+    ymag: float
+    zmag: float
+    abs_pressure: float  # [hPa]
+    diff_pressure: float  # [hPa]
+    pressure_alt: float  # [m]
+    temperature: float  # [degC]
+    fields_updated: int  # HIL_SENSOR_UPDATED_FLAGS bitmask
+    id: int = 0  # sensor instance; 0 advances PX4's lockstep
+
+
+@dataclass(slots=True)
+class HilGps:
+    """HIL_GPS (113)."""
+
+    time_usec: int  # [us]
+    fix_type: int  # GPS_FIX_TYPE
+    lat: int  # [degE7]
+    lon: int  # [degE7]
+    alt: int  # [mm] AMSL
+    eph: int  # [cm] horizontal accuracy as PX4 reads it (uint16, 65535 unknown)
+    epv: int  # [cm] vertical accuracy (uint16, 65535 unknown)
+    vel: int  # [cm/s] ground speed (uint16, 65535 unknown)
+    vn: int  # [cm/s] north (int16)
+    ve: int  # [cm/s] east
+    vd: int  # [cm/s] down
+    cog: int  # [cdeg] 0..35999, 65535 unknown
+    satellites_visible: int  # (uint8, 255 unknown)
+    id: int = 0  # GPS instance
+    yaw: int = 0  # [cdeg] 0 = not available, 36000 = north
+
+
+@dataclass(slots=True)
+class HilStateQuaternion:
+    """HIL_STATE_QUATERNION (115): ground truth only (PX4 publishes it to *_groundtruth topics)."""
+
+    time_usec: int  # [us]
+    attitude_quaternion: list[float]  # [-] (w, x, y, z) body FRD -> NED
+    rollspeed: float  # [rad/s]
+    pitchspeed: float  # [rad/s]
+    yawspeed: float  # [rad/s]
+    lat: int  # [degE7]
+    lon: int  # [degE7]
+    alt: int  # [mm] AMSL
+    vx: int  # [cm/s] north (int16)
+    vy: int  # [cm/s] east
+    vz: int  # [cm/s] down
+    ind_airspeed: int  # [cm/s] (uint16)
+    true_airspeed: int  # [cm/s] (uint16)
+    xacc: int  # [mG] FRD specific force (int16)
+    yacc: int  # [mG]
+    zacc: int  # [mG]
+
+
+@dataclass(slots=True)
+class BatteryStatus:
+    """BATTERY_STATUS (147)."""
+
+    id: int
+    battery_function: int  # MAV_BATTERY_FUNCTION
+    type: int  # MAV_BATTERY_TYPE
+    temperature: int  # [cdegC] (int16, INT16_MAX unknown)
+    voltages: list[int]  # [mV] cells 1..10 (uint16, UINT16_MAX = no cell)
+    current_battery: int  # [cA] (int16, -1 unknown)
+    current_consumed: int  # [mAh] (int32, -1 unknown)
+    energy_consumed: int  # [hJ] (int32, -1 unknown)
+    battery_remaining: int  # [%] (int8, -1 unknown)
+    time_remaining: int = 0  # [s] (int32, 0 = not provided)
+    charge_state: int = 0  # MAV_BATTERY_CHARGE_STATE (0 undefined)
+    voltages_ext: list[int] = field(default_factory=lambda: [0] * BATTERY_VOLTAGES_EXT_LEN)  # [mV] 11..14
+    mode: int = MAV_BATTERY_MODE_UNKNOWN  # MAV_BATTERY_MODE
+    fault_bitmask: int = 0  # MAV_BATTERY_FAULT
+
+
+@dataclass(slots=True)
+class HilActuatorControls:
+    """HIL_ACTUATOR_CONTROLS (93), PX4 -> simulator."""
+
+    time_usec: int  # [us]
+    controls: list[float]  # [-] 16 outputs; motors 0..1, others -1..1; all 0 when disarmed
+    mode: int  # MAV_MODE_FLAG bits (128 = armed)
+    flags: int  # HIL_ACTUATOR_CONTROLS_FLAGS (1 = lockstep)
+
+
+def _clamp_int(value: float, lo: int, hi: int) -> int:
+    """round(value) clamped to lo..hi."""
+    v = round(value)
+    return lo if v < lo else hi if v > hi else v
+
+
+def build_hil_sensor(sample: Any) -> HilSensor:
+    """HIL_SENSOR from a SensorSample: all fields filled (held values), flags only for new groups."""
+    updated = 0
+    if sample.accel_gyro_new:
+        updated = _ACCEL_GYRO
+    if sample.mag_new:
+        updated |= HIL_SENSOR_MAG
+    if sample.baro_new:
+        updated |= HIL_SENSOR_BARO
+    ax, ay, az = sample.accel_frd_m_s2.tolist()
+    gx, gy, gz = sample.gyro_frd_rad_s.tolist()
+    mx, my, mz = sample.mag_frd_gauss.tolist()
+    return HilSensor(
+        sample.time_us,
+        ax,
+        ay,
+        az,
+        gx,
+        gy,
+        gz,
+        mx,
+        my,
+        mz,
+        sample.pressure_pa / 100.0,
+        0.0,
+        sample.pressure_alt_m,
+        sample.temperature_c,
+        updated,
+        0,
+    )
+
+
+def build_hil_gps(sample: Any) -> HilGps | None:
+    """HIL_GPS from a SensorSample, or None when the sample has no new GPS reading."""
+    if not sample.gps_new:
+        return None
+    vn, ve, vd = sample.gps_vel_ned_m_s.tolist()
+    cog = sample.gps_cog_deg
+    cog_cdeg = round(cog * 100.0) % 36000 if math.isfinite(cog) else GPS_COG_UNKNOWN
+    return HilGps(
+        time_usec=sample.time_us,
+        fix_type=sample.gps_fix_type,
+        lat=round(sample.gps_lat_deg * 1e7),
+        lon=round(sample.gps_lon_deg * 1e7),
+        alt=round(sample.gps_alt_m * 1000.0),
+        eph=_clamp_int(sample.gps_eph_m * 100.0, 0, UINT16_MAX),
+        epv=_clamp_int(sample.gps_epv_m * 100.0, 0, UINT16_MAX),
+        vel=_clamp_int(sample.gps_ground_speed_m_s * 100.0, 0, UINT16_MAX - 1),
+        vn=_clamp_int(vn * 100.0, INT16_MIN, INT16_MAX),
+        ve=_clamp_int(ve * 100.0, INT16_MIN, INT16_MAX),
+        vd=_clamp_int(vd * 100.0, INT16_MIN, INT16_MAX),
+        cog=cog_cdeg,
+        satellites_visible=sample.gps_satellites,
+        id=0,
+        yaw=0,
+    )
+
+
+def build_hil_state_quaternion(sample: Any) -> HilStateQuaternion:
+    """HIL_STATE_QUATERNION from the noise-free truth fields of a SensorSample."""
+    vx, vy, vz = sample.truth_vel_ned_m_s.tolist()
+    fx, fy, fz = sample.truth_accel_frd_m_s2.tolist()
+    p, q, r = sample.truth_rates_frd_rad_s.tolist()
+    to_mg = 1000.0 / STANDARD_GRAVITY
+    return HilStateQuaternion(
+        time_usec=sample.time_us,
+        attitude_quaternion=sample.truth_quaternion_wxyz.tolist(),
+        rollspeed=p,
+        pitchspeed=q,
+        yawspeed=r,
+        lat=round(sample.truth_lat_deg * 1e7),
+        lon=round(sample.truth_lon_deg * 1e7),
+        alt=round(sample.truth_alt_m * 1000.0),
+        vx=_clamp_int(vx * 100.0, INT16_MIN, INT16_MAX),
+        vy=_clamp_int(vy * 100.0, INT16_MIN, INT16_MAX),
+        vz=_clamp_int(vz * 100.0, INT16_MIN, INT16_MAX),
+        ind_airspeed=_clamp_int(sample.truth_ind_airspeed_m_s * 100.0, 0, UINT16_MAX),
+        true_airspeed=_clamp_int(sample.truth_true_airspeed_m_s * 100.0, 0, UINT16_MAX),
+        xacc=_clamp_int(fx * to_mg, INT16_MIN, INT16_MAX),
+        yacc=_clamp_int(fy * to_mg, INT16_MIN, INT16_MAX),
+        zacc=_clamp_int(fz * to_mg, INT16_MIN, INT16_MAX),
+    )
+
+
+def _charge_state(remaining_pct: float, cut_off: bool) -> int:
+    if cut_off:
+        return MAV_BATTERY_CHARGE_STATE_FAILED
+    if not math.isfinite(remaining_pct):
+        return 0
+    if remaining_pct > BATTERY_LOW_PCT:
+        return MAV_BATTERY_CHARGE_STATE_OK
+    if remaining_pct > BATTERY_CRITICAL_PCT:
+        return MAV_BATTERY_CHARGE_STATE_LOW
+    if remaining_pct > BATTERY_EMERGENCY_PCT:
+        return MAV_BATTERY_CHARGE_STATE_CRITICAL
+    return MAV_BATTERY_CHARGE_STATE_EMERGENCY
+
+
+def build_battery_status(sample: Any) -> BatteryStatus | None:
+    """BATTERY_STATUS from the battery-monitor fields of a SensorSample, or None if not new.
+
+    The pack voltage is split evenly over ``battery_cells`` cells (cells 1..10 in ``voltages``, the
+    rest 65535; cells 11..14 in ``voltages_ext``, the rest 0). Sentinels are kept unambiguous: a
+    measured current that rounds to -1 cA ("unknown") is sent as 0 cA, and a consumed charge or
+    energy below zero (noise at rest) is sent as 0.
+    """
+    if not sample.battery_new:
+        return None
+    cells = sample.battery_cells
+    v = sample.battery_voltage_v
+    if cells > 0 and math.isfinite(v):
+        cell_mv = _clamp_int(v * 1000.0 / cells, 0, UINT16_MAX - 1)
+        n = min(cells, BATTERY_VOLTAGES_LEN)
+        voltages = [cell_mv] * n + [UINT16_MAX] * (BATTERY_VOLTAGES_LEN - n)
+        n_ext = min(max(cells - BATTERY_VOLTAGES_LEN, 0), BATTERY_VOLTAGES_EXT_LEN)
+        voltages_ext = [cell_mv] * n_ext + [0] * (BATTERY_VOLTAGES_EXT_LEN - n_ext)
+    else:
+        voltages = [UINT16_MAX] * BATTERY_VOLTAGES_LEN
+        voltages_ext = [0] * BATTERY_VOLTAGES_EXT_LEN
+    i = sample.battery_current_a
+    if math.isfinite(i):
+        current = _clamp_int(i * 100.0, INT16_MIN, INT16_MAX)
+        if current == -1:
+            current = 0
+    else:
+        current = -1
+    consumed = sample.battery_consumed_mah
+    consumed_mah = _clamp_int(consumed, 0, INT32_MAX) if math.isfinite(consumed) else -1
+    energy = sample.battery_energy_consumed_j
+    energy_hj = _clamp_int(energy / 100.0, 0, INT32_MAX) if math.isfinite(energy) else -1
+    remaining = sample.battery_remaining_pct
+    remaining_pct = _clamp_int(remaining, 0, 100) if math.isfinite(remaining) else -1
+    temp = sample.battery_temperature_c
+    temperature = _clamp_int(temp * 100.0, INT16_MIN, INT16_MAX - 1) if math.isfinite(temp) else INT16_MAX
+    return BatteryStatus(
+        id=0,
+        battery_function=MAV_BATTERY_FUNCTION_ALL,
+        type=MAV_BATTERY_TYPE_LIPO,
+        temperature=temperature,
+        voltages=voltages,
+        current_battery=current,
+        current_consumed=consumed_mah,
+        energy_consumed=energy_hj,
+        battery_remaining=remaining_pct,
+        time_remaining=0,
+        charge_state=_charge_state(remaining, bool(sample.battery_cut_off)),
+        voltages_ext=voltages_ext,
+        mode=MAV_BATTERY_MODE_UNKNOWN,
+        fault_bitmask=0,
+    )
+
+
+def build_messages(sample: Any) -> tuple[HilSensor | None, HilGps | None, BatteryStatus | None]:
+    """(HIL_SENSOR or None if none of its sensors is new, HIL_GPS or None, BATTERY_STATUS or None)."""
+    hil_sensor = (
+        build_hil_sensor(sample) if (sample.accel_gyro_new or sample.mag_new or sample.baro_new) else None
+    )
+    return hil_sensor, build_hil_gps(sample), build_battery_status(sample)

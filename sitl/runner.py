@@ -1,0 +1,169 @@
+"""Run a scenario end to end: simulation, scheduler, pacing, open-loop input, logging, summary.
+
+This composes the pieces; it holds no physics. Whatever flies the vehicle is a task on the
+scheduler (here the scenario's open-loop input; the autopilot and the bridges plug in the same
+way). The log is closed in a ``finally`` block, so it is complete after Ctrl-C or a crash.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bridges.logs.columnar import ColumnarLog, row_from_truth
+from sitl.clock import Pacer, speed_factor
+from sitl.scenario import Scenario
+from sitl.scheduler import Scheduler
+from sitl.simulation import Simulation
+from vehicle.layout import X_CURRENT, X_ROTOR
+
+INPUT_RATE_HZ = 100  # open-loop input and hover-trim update
+WIND_RATE_HZ = 50
+SENSOR_RATE_HZ = 250  # sensors are sampled at the IMU rate (they feed the autopilot)
+PACER_RATE_HZ = 250
+
+
+@dataclass
+class RunResult:
+    """What a run produced: the simulation summary plus wall-clock figures."""
+
+    summary: dict[str, Any]
+    wall_s: float
+    interrupted: bool = False
+    lateness_ms: dict[str, float] = field(default_factory=dict)
+    log_path: Path | None = None
+    log_rows: int = 0
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall second."""
+        return self.summary["sim_time_s"] / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+class OpenLoopInput:
+    """The scenario's open-loop motor input: a hover trim, a command schedule, or nothing."""
+
+    def __init__(self, sim: Simulation) -> None:
+        self.sim = sim
+        self.cfg = sim.scenario.input
+        self._index = -1
+
+    def prime(self) -> None:
+        """Start an airborne hover with the rotors already at the hover point (no initial drop)."""
+        sim = self.sim
+        if self.cfg.mode == "hover" and not sim.scenario.initial.on_ground and self.cfg.armed:
+            hp = sim.hover()
+            sim.x[X_ROTOR : X_ROTOR + 4] = hp.rotor_speed_rad_s
+            sim.x[X_CURRENT : X_CURRENT + 4] = hp.motor_current_a if sim.choice.motor != "ideal" else 0.0
+
+    def __call__(self, time_us: int) -> None:
+        sim = self.sim
+        if self.cfg.mode == "hover":
+            # a feed-forward trim (no feedback on the pose): thrust = weight at today's pack voltage
+            sim.set_actuators([sim.hover().throttle] * 4, self.cfg.armed)
+        elif self.cfg.mode == "schedule":
+            sched = self.cfg.schedule
+            while self._index + 1 < len(sched) and sched[self._index + 1][0] <= time_us:
+                self._index += 1
+            throttle = sched[self._index][1] if self._index >= 0 else (0.0, 0.0, 0.0, 0.0)
+            sim.set_actuators(throttle, self.cfg.armed)
+        else:
+            sim.set_actuators((0.0, 0.0, 0.0, 0.0), self.cfg.armed)
+
+
+class Progress:
+    """A one-line progress bar on stderr, shown only once a run has taken 2 s of wall time."""
+
+    def __init__(self, end_us: int, enabled: bool = True) -> None:
+        self.end_us = end_us
+        self.enabled = enabled and end_us > 0
+        self._t0 = time.perf_counter()
+        self._shown = False
+
+    def __call__(self, time_us: int) -> None:
+        if not self.enabled:
+            return
+        wall = time.perf_counter() - self._t0
+        if wall < 2.0:
+            return
+        frac = min(1.0, time_us / self.end_us)
+        bar = "#" * int(30 * frac)
+        rtf = time_us * 1e-6 / wall if wall > 0 else 0.0
+        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f} %  sim {time_us * 1e-6:8.1f} s  {rtf:7.1f}x ")
+        sys.stderr.flush()
+        self._shown = True
+
+    def close(self) -> None:
+        if self._shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def run_scenario(
+    scenario: Scenario,
+    log_path: str | Path | None = None,
+    clock_mode: str | None = None,
+    speedup: float | None = None,
+    progress: bool = True,
+    extra_tasks: list[tuple[float, Callable[[int], None]]] | None = None,
+) -> RunResult:
+    """Fly ``scenario`` with its open-loop input for its duration; returns the summary.
+
+    ``clock_mode``/``speedup`` override the scenario's [clock]; ``log_path`` overrides [log].path.
+    """
+    sim = Simulation(scenario)
+    sched = Scheduler(sim)
+    pacer = Pacer(speed_factor(clock_mode or scenario.clock.mode, speedup or scenario.clock.speedup))
+    end_us = scenario.duration_us
+    bar = Progress(end_us, enabled=progress)
+    path = log_path if log_path is not None else scenario.log.path
+    log = ColumnarLog(path) if path else None
+
+    pl = scenario.payload
+    if pl.mass_kg > 0.0:
+        sched.at(round(pl.attach_s * 1e6), lambda _t: sim.set_payload(True), "payload attach")
+        if pl.release_s is not None:
+            sched.at(round(pl.release_s * 1e6), lambda _t: sim.set_payload(False), "payload release")
+    open_loop = OpenLoopInput(sim)
+    if pl.mass_kg > 0.0 and pl.attach_s == 0.0:
+        sim.set_payload(True)
+    open_loop.prime()
+    sched.every(INPUT_RATE_HZ, open_loop, "open-loop input")
+    sched.every(WIND_RATE_HZ, lambda _t: sim.update_wind(1.0 / WIND_RATE_HZ), "wind")
+    sched.every(SENSOR_RATE_HZ, lambda _t: sim.sample_sensors(), "sensors")
+    if log is not None:
+
+        def write_row(_t: int) -> None:
+            e = sim.energies()
+            log.write(row_from_truth(sim.truth(), sim.aux_throttle(), e["motor_input_j"], e["loads_j"]))
+
+        sched.every(scenario.log.rate_hz, write_row, "log")
+    for rate, fn in extra_tasks or []:
+        sched.every(rate, fn)
+    if pacer.speed is not None:
+        sched.every(PACER_RATE_HZ, pacer.wait, "pacer")
+    sched.every(10, bar, "progress")
+
+    interrupted = False
+    t0 = time.perf_counter()
+    try:
+        sched.run_until(end_us)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        wall = time.perf_counter() - t0
+        bar.close()
+        if log is not None:
+            log.close()
+    return RunResult(
+        summary=sim.summary(),
+        wall_s=wall,
+        interrupted=interrupted,
+        lateness_ms=pacer.lateness_percentiles_ms(),
+        log_path=Path(path) if path else None,
+        log_rows=log.rows_written if log is not None else 0,
+    )

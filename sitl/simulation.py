@@ -1,0 +1,269 @@
+"""The one physics API: a vehicle, its powertrain and its sensors, advanced in integer microseconds.
+
+``Simulation`` owns the kernel arrays (state ``x``, parameters ``p``, rotor table ``rot``, outputs
+``aux``) and exposes the world in SI through :class:`~vehicle.truth.GroundTruth` and
+:class:`~vehicle.sensors.SensorSample`. It knows nothing about autopilots or sockets: whoever
+flies it calls :meth:`set_actuators` with PX4-ordered motor commands and :meth:`step`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from powertrain.battery import state_of_charge
+from sitl.scenario import Scenario
+from vehicle.airframe import Airframe, load_airframe
+from vehicle.kernel import step_many
+from vehicle.layout import (
+    A_ACC,
+    A_ALT_MAX,
+    A_BROWNOUT,
+    A_CUT,
+    A_IBAT,
+    A_IESC,
+    A_IMOT,
+    A_IMPACT,
+    A_IMPACT_N,
+    A_OCV,
+    A_ON_GROUND,
+    A_THROTTLE,
+    A_THRUST,
+    A_VBUS,
+    A_VBUS_MIN_RUN,
+    A_VMOT,
+    A_VRAIL,
+    N_ROTORS,
+    P_ARMED,
+    P_BAT_CAP,
+    P_BAT_NS,
+    P_BAT_SOC0,
+    P_EXT_FORCE,
+    P_GRAVITY,
+    P_WIND,
+    R_J,
+    X_CHARGE,
+    X_CURRENT,
+    X_E_AERO,
+    X_E_BLOSS,
+    X_E_CHEM,
+    X_E_CONV_IN,
+    X_E_CONV_LOSS,
+    X_E_COPPER,
+    X_E_ESC_IN,
+    X_E_ESC_LOSS,
+    X_E_FRICTION,
+    X_E_LOADS,
+    X_E_MOT_IN,
+    X_E_SHAFT,
+    X_E_TERM,
+    X_IL,
+    X_OMEGA,
+    X_POS,
+    X_QUAT,
+    X_RC,
+    X_ROTOR,
+    X_VC,
+    X_VEL,
+)
+from vehicle.model import (
+    HoverPoint,
+    ModelChoice,
+    build_parameters,
+    hover_point,
+    initial_aux,
+    initial_state,
+    pack_emf,
+    set_mass_properties,
+)
+from vehicle.sensors import SensorParams, SensorSample, SensorSuite
+from vehicle.truth import GroundTruth
+from vehicle.world import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, GeodeticOrigin
+
+US_PER_S = 1_000_000
+
+
+def model_choice(scenario: Scenario, airframe: Airframe) -> ModelChoice:
+    """Resolve the scenario's fidelity choices against the airframe's own battery model."""
+    pt = scenario.powertrain
+    return ModelChoice(
+        motor=pt.motor,
+        battery=pt.battery if pt.battery is not None else airframe.battery.model,
+        converter=pt.converter,
+        initial_soc=pt.initial_soc,
+    )
+
+
+class Simulation:
+    """A simulated vehicle: physics, powertrain and sensors at one integer-µs clock."""
+
+    def __init__(self, scenario: Scenario, airframe: Airframe | None = None) -> None:
+        self.scenario = scenario
+        self.airframe = airframe if airframe is not None else load_airframe(scenario.airframe_path)
+        self.choice = model_choice(scenario, self.airframe)
+        self.p, self.rot, self.ocv_soc, self.ocv_v = build_parameters(self.airframe, self.choice)
+        init = scenario.initial
+        self.x = initial_state(
+            init.position_ned_m,
+            init.velocity_ned_m_s,
+            tuple(math.radians(a) for a in init.attitude_euler_deg),
+        )
+        self.aux = initial_aux(self.p, self.ocv_soc, self.ocv_v, init.on_ground)
+        self.physics_dt_us = scenario.physics_dt_us
+        self.time_us = 0
+        seeds = np.random.SeedSequence(scenario.meta.seed).spawn(2)
+        self.origin = GeodeticOrigin(HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
+        self.sensors = SensorSuite(
+            SensorParams.from_dict(scenario.sensors), self.origin, np.random.default_rng(seeds[0])
+        )
+        self._wind_rng = np.random.default_rng(seeds[1])
+        self._gust = np.zeros(3)
+        self.p[P_WIND : P_WIND + 3] = scenario.wind.velocity_ned_m_s
+        self.payload_attached = False
+        self.armed = False
+
+    # --- inputs ---------------------------------------------------------------------------------
+    def set_actuators(self, controls: Any, armed: bool) -> None:
+        """Motor commands 0..1 in PX4 order (index 0 front-right ...) and the arming state."""
+        for k in range(N_ROTORS):
+            c = float(controls[k])
+            self.aux[A_THROTTLE + k] = 0.0 if not c > 0.0 else (1.0 if c > 1.0 else c)
+        self.armed = bool(armed)
+        self.p[P_ARMED] = 1.0 if armed else 0.0
+
+    def aux_throttle(self) -> np.ndarray:
+        """The motor commands [0..1] in force, PX4 order (a copy)."""
+        return self.aux[A_THROTTLE : A_THROTTLE + N_ROTORS].copy()
+
+    def set_payload(self, attached: bool) -> None:
+        """Attach or release the scenario's payload (mass with offset, or the paper's force only)."""
+        pl = self.scenario.payload
+        self.payload_attached = attached and pl.mass_kg > 0.0
+        if pl.model == "force":
+            self.p[P_EXT_FORCE + 2] = pl.mass_kg * self.p[P_GRAVITY] if self.payload_attached else 0.0
+        else:
+            set_mass_properties(
+                self.p, self.airframe, pl.mass_kg if self.payload_attached else 0.0, np.array(pl.offset_frd_m)
+            )
+
+    def update_wind(self, dt_s: float) -> None:
+        """Advance the seeded gust process (first-order Gauss-Markov per axis) by ``dt_s`` [s]."""
+        w = self.scenario.wind
+        if w.gust_std_m_s > 0.0:
+            a = math.exp(-dt_s / w.gust_tau_s)
+            self._gust = a * self._gust + w.gust_std_m_s * math.sqrt(1.0 - a * a) * self._wind_rng.normal(
+                size=3
+            )
+        self.p[P_WIND : P_WIND + 3] = np.asarray(w.velocity_ned_m_s) + self._gust
+
+    # --- stepping -------------------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps in one compiled call."""
+        self.time_us = step_many(
+            self.x, self.aux, self.p, self.rot, self.ocv_soc, self.ocv_v, self.time_us, self.physics_dt_us, n
+        )
+
+    # --- outputs --------------------------------------------------------------------------------
+    @property
+    def soc(self) -> float:
+        """Battery state of charge [-]."""
+        return state_of_charge(self.p[P_BAT_SOC0], self.x[X_CHARGE], self.p[P_BAT_CAP])
+
+    def hover(self) -> HoverPoint:
+        """Hover equilibrium of the vehicle as it is now (mass, payload force, battery state)."""
+        emf = pack_emf(self.p, self.ocv_soc, self.ocv_v, self.soc) - self.x[X_RC] - self.x[X_RC + 1]
+        return hover_point(self.p, self.rot, emf)
+
+    def truth(self) -> GroundTruth:
+        """Snapshot of the ground truth (fresh arrays: safe to keep)."""
+        x, aux = self.x, self.aux
+        return GroundTruth(
+            time_us=self.time_us,
+            position_ned_m=x[X_POS : X_POS + 3].copy(),
+            velocity_ned_m_s=x[X_VEL : X_VEL + 3].copy(),
+            acceleration_ned_m_s2=aux[A_ACC : A_ACC + 3].copy(),
+            quaternion_wxyz=x[X_QUAT : X_QUAT + 4].copy(),
+            angular_velocity_frd_rad_s=x[X_OMEGA : X_OMEGA + 3].copy(),
+            wind_ned_m_s=self.p[P_WIND : P_WIND + 3].copy(),
+            on_ground=bool(aux[A_ON_GROUND] > 0.5),
+            battery_voltage_v=float(aux[A_VBUS]),
+            battery_open_circuit_v=float(aux[A_OCV]),
+            battery_current_a=float(aux[A_IBAT]),
+            battery_charge_drawn_c=float(x[X_CHARGE]),
+            battery_energy_drawn_j=float(x[X_E_TERM]),
+            battery_soc=self.soc,
+            battery_cells_series=int(self.p[P_BAT_NS]),
+            battery_capacity_c=float(self.p[P_BAT_CAP]),
+            battery_temperature_c=25.0,
+            battery_cut_off=bool(aux[A_CUT] > 0.5),
+            motor_speed_rad_s=x[X_ROTOR : X_ROTOR + 4].copy(),
+            motor_current_a=aux[A_IMOT : A_IMOT + 4].copy(),
+            motor_voltage_v=aux[A_VMOT : A_VMOT + 4].copy(),
+            esc_input_current_a=aux[A_IESC : A_IESC + 4].copy(),
+            rotor_thrust_n=aux[A_THRUST : A_THRUST + 4].copy(),
+            rail_voltage_v=float(aux[A_VRAIL]),
+        )
+
+    def sample_sensors(self) -> SensorSample:
+        """Sensor readings due at the current time (noise from the scenario's seeded generator)."""
+        return self.sensors.sample(self.truth())
+
+    def energies(self) -> dict[str, Any]:
+        """Energy bookkeeping [J] since the start, per component and per motor."""
+        x = self.x
+        stored_rc = 0.0
+        if self.choice.battery == "thevenin":
+            stored_rc = (
+                0.5 * self.airframe.battery.c1_f * x[X_RC] ** 2
+                + 0.5 * self.airframe.battery.c2_f * x[X_RC + 1] ** 2
+            )
+        per_motor = x[X_E_MOT_IN : X_E_MOT_IN + 4]
+        j_rotor = self.rot[:, R_J]
+        rotor_ke = 0.5 * j_rotor * x[X_ROTOR : X_ROTOR + 4] ** 2
+        l_m = self.airframe.motor.inductance_h
+        inductor = 0.5 * l_m * x[X_CURRENT : X_CURRENT + 4] ** 2
+        conv = self.airframe.converter
+        conv_stored = 0.5 * conv.inductance_h * x[X_IL] ** 2 + 0.5 * conv.capacitance_f * x[X_VC] ** 2
+        return {
+            "battery_chemical_j": float(x[X_E_CHEM]),
+            "battery_terminal_j": float(x[X_E_TERM]),
+            "battery_loss_j": float(x[X_E_BLOSS]),
+            "battery_rc_stored_j": float(stored_rc),
+            "esc_input_j": x[X_E_ESC_IN : X_E_ESC_IN + 4].copy(),
+            "esc_loss_j": x[X_E_ESC_LOSS : X_E_ESC_LOSS + 4].copy(),
+            "motor_input_j": per_motor.copy(),
+            "motor_copper_j": x[X_E_COPPER : X_E_COPPER + 4].copy(),
+            "motor_shaft_j": x[X_E_SHAFT : X_E_SHAFT + 4].copy(),
+            "motor_friction_j": x[X_E_FRICTION : X_E_FRICTION + 4].copy(),
+            "rotor_aero_j": x[X_E_AERO : X_E_AERO + 4].copy(),
+            "rotor_kinetic_j": rotor_ke,
+            "motor_inductor_j": inductor,
+            "converter_input_j": float(x[X_E_CONV_IN]),
+            "converter_loss_j": float(x[X_E_CONV_LOSS]),
+            "converter_stored_j": float(conv_stored) if self.choice.converter == "switched" else 0.0,
+            "loads_j": float(x[X_E_LOADS]),
+            "motors_total_j": float(per_motor.sum()),
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """Figures of the run so far (SI)."""
+        e = self.energies()
+        return {
+            "sim_time_s": self.time_us / US_PER_S,
+            "energy_per_motor_j": [float(v) for v in e["motor_input_j"]],
+            "energy_motors_j": e["motors_total_j"],
+            "energy_loads_j": e["loads_j"],
+            "energy_battery_j": e["battery_terminal_j"],
+            "min_bus_voltage_v": float(self.aux[A_VBUS_MIN_RUN])
+            if math.isfinite(self.aux[A_VBUS_MIN_RUN])
+            else float(self.aux[A_VBUS]),
+            "final_soc": self.soc,
+            "max_altitude_m": float(self.aux[A_ALT_MAX]),
+            "final_altitude_m": float(-self.x[X_POS + 2]),
+            "impact_speed_m_s": float(self.aux[A_IMPACT]) if self.aux[A_IMPACT_N] > 0 else None,
+            "touchdowns": int(self.aux[A_IMPACT_N]),
+            "battery_cut_off": bool(self.aux[A_CUT] > 0.5),
+            "brownout_steps": int(self.aux[A_BROWNOUT]),
+        }

@@ -1,0 +1,376 @@
+"""Airframe files: TOML → validated, frozen dataclasses in SI units.
+
+An airframe file holds every physical number of one vehicle: body, rotors (in PX4 motor order),
+propeller, motor, ESC, battery, DC/DC converter and avionics loads. Each number is written as
+``{ value = ..., unit = "...", source = "..." }``; the loader checks the unit against the one the
+field expects, the range, and that a source is given, and names the field on any error.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vehicle.layout import BATTERY_MODELS, MOTOR_MODELS, N_ROTORS
+
+
+class AirframeError(ValueError):
+    """A malformed airframe file; the message names the file and every bad field."""
+
+
+# (section, key, unit, kind, low, high, required). kind: "f" float, "i" int, "v3" 3-vector,
+# "list" list of floats. Ranges are physical plausibility bounds, not design limits.
+_FIELDS: tuple[tuple[str, str, str, str, float, float, bool], ...] = (
+    ("body", "mass", "kg", "f", 0.01, 500.0, True),
+    ("body", "inertia_cm", "kg m^2", "list", 0.0, 100.0, True),
+    ("body", "cm_offset_frd", "m", "v3", -2.0, 2.0, True),
+    ("body", "drag_linear_frd", "N s/m", "v3", 0.0, 100.0, True),
+    ("body", "drag_quadratic_frd", "N s^2/m^2", "v3", 0.0, 100.0, True),
+    ("propeller", "diameter", "m", "f", 0.01, 5.0, True),
+    ("propeller", "thrust_linear", "N s/rad", "f", 0.0, 10.0, True),
+    ("propeller", "thrust_quadratic", "N s^2/rad^2", "f", 0.0, 10.0, True),
+    ("propeller", "torque_quadratic", "N m s^2/rad^2", "f", 0.0, 1.0, True),
+    ("propeller", "spin_inertia", "kg m^2", "f", 1e-9, 10.0, True),
+    ("motor", "resistance", "ohm", "f", 1e-4, 100.0, True),
+    ("motor", "inductance", "H", "f", 0.0, 10.0, True),
+    ("motor", "kv", "rpm/V", "f", 1.0, 1e5, False),
+    ("motor", "ke", "V s/rad", "f", 1e-5, 10.0, False),
+    ("motor", "viscous_friction", "N m s/rad", "f", 0.0, 1.0, True),
+    ("motor", "coulomb_friction", "N m", "f", 0.0, 10.0, True),
+    ("motor", "ideal_max_torque", "N m", "f", 1e-6, 100.0, True),
+    ("esc", "efficiency", "-", "f", 0.1, 1.0, True),
+    ("esc", "brownout_voltage", "V", "f", 0.0, 100.0, True),
+    ("esc", "reference_voltage", "V", "f", 0.0, 100.0, True),
+    ("battery", "cells_series", "-", "i", 1, 24, True),
+    ("battery", "cells_parallel", "-", "i", 1, 100, True),
+    ("battery", "cell_capacity", "Ah", "f", 0.01, 1000.0, True),
+    ("battery", "cell_min_voltage", "V", "f", 0.0, 5.0, True),
+    ("battery", "cutoff_delay", "s", "f", 0.0, 60.0, True),
+    ("battery", "ideal_voltage", "V", "f", 0.1, 1000.0, True),
+    ("battery", "cell_max_voltage", "V", "f", 1.0, 5.0, True),
+    ("battery", "polarization", "V", "f", 0.0, 5.0, True),
+    ("battery", "pack_resistance", "ohm", "f", 0.0, 10.0, False),
+    ("battery", "cell_r0", "ohm", "f", 0.0, 10.0, True),
+    ("battery", "cell_r1", "ohm", "f", 0.0, 10.0, True),
+    ("battery", "cell_c1", "F", "f", 0.0, 1e7, True),
+    ("battery", "cell_r2", "ohm", "f", 0.0, 10.0, True),
+    ("battery", "cell_c2", "F", "f", 0.0, 1e7, True),
+    ("battery", "ocv_soc", "-", "list", 0.0, 1.0, True),
+    ("battery", "ocv_cell", "V", "list", 0.0, 5.0, True),
+    ("converter", "output_voltage", "V", "f", 0.1, 100.0, True),
+    ("converter", "duty", "-", "f", 0.0, 1.0, True),
+    ("converter", "efficiency", "-", "f", 0.1, 1.0, True),
+    ("converter", "inductance", "H", "f", 1e-9, 10.0, True),
+    ("converter", "capacitance", "F", "f", 1e-12, 100.0, True),
+    ("converter", "inductor_resistance", "ohm", "f", 0.0, 100.0, True),
+    ("converter", "switching_frequency", "Hz", "f", 1.0, 1e7, True),
+    ("converter", "substeps_per_period", "-", "i", 4, 10000, True),
+)
+
+
+@dataclass(frozen=True)
+class Body:
+    mass_kg: float
+    inertia_cm_kg_m2: np.ndarray  # 3x3, body axes, about the CM
+    cm_offset_frd_m: np.ndarray  # CM relative to the reference point (rotor-plane centre)
+    drag_linear_frd: np.ndarray  # [N s/m]
+    drag_quadratic_frd: np.ndarray  # [N s^2/m^2]
+
+
+@dataclass(frozen=True)
+class Rotor:
+    position_frd_m: np.ndarray
+    spin: int  # +1 CCW seen from above, -1 CW
+
+
+@dataclass(frozen=True)
+class Propeller:
+    diameter_m: float
+    thrust_linear: float  # [N s/rad]
+    thrust_quadratic: float  # [N s^2/rad^2]
+    torque_quadratic: float  # [N m s^2/rad^2]
+    spin_inertia_kg_m2: float
+
+
+@dataclass(frozen=True)
+class Motor:
+    model: str
+    resistance_ohm: float
+    inductance_h: float
+    ke_v_s_rad: float  # = k_t [N m/A]
+    viscous_friction: float  # [N m s/rad]
+    coulomb_friction_n_m: float
+    ideal_max_torque_n_m: float
+
+
+@dataclass(frozen=True)
+class Esc:
+    efficiency: float
+    brownout_voltage_v: float
+    reference_voltage_v: float
+
+
+@dataclass(frozen=True)
+class Battery:
+    model: str
+    cells_series: int
+    cells_parallel: int
+    capacity_c: float  # pack
+    cell_min_voltage_v: float
+    cutoff_delay_s: float
+    ideal_voltage_v: float
+    cell_max_voltage_v: float
+    polarization_v: float
+    shepherd_resistance_ohm: float  # pack
+    r0_ohm: float  # pack (series/parallel scaled)
+    r1_ohm: float
+    c1_f: float
+    r2_ohm: float
+    c2_f: float
+    ocv_soc: np.ndarray
+    ocv_cell_v: np.ndarray
+
+
+@dataclass(frozen=True)
+class Converter:
+    output_voltage_v: float
+    duty: float
+    efficiency: float
+    inductance_h: float
+    capacitance_f: float
+    inductor_resistance_ohm: float
+    switching_frequency_hz: float
+    substeps_per_period: int
+
+
+@dataclass(frozen=True)
+class Load:
+    name: str
+    power_w: float
+    resistance_ohm: float  # 0 = not resistive
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """One vehicle, validated, SI units. ``sources`` maps ``section.key`` to the cited source."""
+
+    name: str
+    description: str
+    layout: str
+    path: Path
+    body: Body
+    rotors: tuple[Rotor, ...]
+    propeller: Propeller
+    motor: Motor
+    esc: Esc
+    battery: Battery
+    converter: Converter
+    loads: tuple[Load, ...]
+    sources: dict[str, str]
+
+    @property
+    def total_load_power_w(self) -> float:
+        """Sum of the constant-power loads [W]."""
+        return sum(load.power_w for load in self.loads)
+
+    @property
+    def total_load_resistance_ohm(self) -> float:
+        """Parallel combination of the resistive loads [ohm] (0 if none)."""
+        g = sum(1.0 / load.resistance_ohm for load in self.loads if load.resistance_ohm > 0.0)
+        return 1.0 / g if g > 0.0 else 0.0
+
+
+def bundled_airframe_path(name: str) -> Path:
+    """Path of the bundled airframe ``name`` (``vehicle/airframes/<name>.toml``)."""
+    return Path(str(resources.files("vehicle") / "airframes" / f"{name}.toml"))
+
+
+def _quantity(errors: list[str], where: str, raw: Any, unit: str) -> Any:
+    if not isinstance(raw, dict) or "value" not in raw:
+        errors.append(f'{where}: expected {{ value = ..., unit = "{unit}", source = "..." }}')
+        return None
+    if raw.get("unit") != unit:
+        errors.append(f"{where}: unit is {raw.get('unit')!r}, expected {unit!r}")
+    if not str(raw.get("source", "")).strip():
+        errors.append(f"{where}: no source given (every number states where it comes from)")
+    return raw["value"]
+
+
+def _check_number(errors: list[str], where: str, v: Any, lo: float, hi: float, unit: str) -> bool:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        errors.append(f"{where} = {v!r} is not a finite number")
+        return False
+    if not lo <= v <= hi:
+        errors.append(f"{where} = {v!r} is out of range (allowed {lo:g} <= value <= {hi:g} {unit})")
+        return False
+    return True
+
+
+def load_airframe(source: str | Path) -> Airframe:
+    """Load an airframe by bundled name (``"iris"``, ``"paper"``) or path; raises :class:`AirframeError`."""
+    path = Path(source)
+    if not path.suffix:
+        path = bundled_airframe_path(str(source))
+    label = path.name
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError as exc:
+        raise AirframeError(f"{label}: no such airframe file ({path})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise AirframeError(f"{label}: not valid TOML: {exc}") from exc
+
+    errors: list[str] = []
+    values: dict[str, Any] = {}
+    sources: dict[str, str] = {}
+    for section, key, unit, kind, lo, hi, required in _FIELDS:
+        where = f"{label}: {section}.{key}"
+        raw = data.get(section, {}).get(key)
+        if raw is None:
+            if required:
+                errors.append(f"{where} is missing")
+            continue
+        v = _quantity(errors, where, raw, unit)
+        if v is None:
+            continue
+        sources[f"{section}.{key}"] = str(raw.get("source", ""))
+        if kind in ("v3", "list"):
+            if not isinstance(v, list) or (kind == "v3" and len(v) != 3):
+                errors.append(f"{where} = {v!r} must be a list{' of 3 numbers' if kind == 'v3' else ''}")
+                continue
+            if all(_check_number(errors, f"{where}[{i}]", x, lo, hi, unit) for i, x in enumerate(v)):
+                values[f"{section}.{key}"] = np.array(v, dtype=float)
+        elif kind == "i":
+            if isinstance(v, bool) or not isinstance(v, int):
+                errors.append(f"{where} = {v!r} must be an integer")
+            elif _check_number(errors, where, v, lo, hi, unit):
+                values[f"{section}.{key}"] = int(v)
+        elif _check_number(errors, where, v, lo, hi, unit):
+            values[f"{section}.{key}"] = float(v)
+
+    motor_model = data.get("motor", {}).get("model", "dc")
+    if motor_model not in MOTOR_MODELS:
+        errors.append(f"{label}: motor.model = {motor_model!r} is not one of {sorted(MOTOR_MODELS)}")
+    battery_model = data.get("battery", {}).get("model", "thevenin")
+    if battery_model not in BATTERY_MODELS:
+        errors.append(f"{label}: battery.model = {battery_model!r} is not one of {sorted(BATTERY_MODELS)}")
+    if "motor.kv" in values and "motor.ke" in values:
+        errors.append(f"{label}: motor gives both kv and ke; give one")
+    if "motor.kv" not in values and "motor.ke" not in values and not errors:
+        errors.append(f"{label}: motor.kv or motor.ke is missing")
+
+    rotors: list[Rotor] = []
+    raw_rotors = data.get("rotors", [])
+    if len(raw_rotors) != N_ROTORS:
+        errors.append(f"{label}: rotors: {len(raw_rotors)} given, this simulator flies {N_ROTORS}")
+    for i, r in enumerate(raw_rotors):
+        where = f"{label}: rotors[{i}]"
+        pos = _quantity(errors, f"{where}.position_frd", r.get("position_frd"), "m")
+        spin = r.get("spin")
+        if spin not in ("ccw", "cw"):
+            errors.append(f'{where}.spin = {spin!r} must be "ccw" or "cw"')
+        if pos is not None and (not isinstance(pos, list) or len(pos) != 3):
+            errors.append(f"{where}.position_frd must be 3 numbers")
+        elif pos is not None and spin in ("ccw", "cw"):
+            rotors.append(Rotor(np.array(pos, dtype=float), 1 if spin == "ccw" else -1))
+
+    loads: list[Load] = []
+    for i, ld in enumerate(data.get("loads", [])):
+        where = f"{label}: loads[{i}]"
+        power = _quantity(errors, f"{where}.power", ld["power"], "W") if "power" in ld else 0.0
+        res = _quantity(errors, f"{where}.resistance", ld["resistance"], "ohm") if "resistance" in ld else 0.0
+        if "power" not in ld and "resistance" not in ld:
+            errors.append(f"{where}: give power (W) or resistance (ohm)")
+        loads.append(Load(str(ld.get("name", f"load{i}")), float(power or 0.0), float(res or 0.0)))
+
+    ocv_soc = values.get("battery.ocv_soc")
+    ocv_cell = values.get("battery.ocv_cell")
+    if ocv_soc is not None and ocv_cell is not None:
+        if len(ocv_soc) != len(ocv_cell) or len(ocv_soc) < 2:
+            errors.append(f"{label}: battery.ocv_soc and battery.ocv_cell must have the same length >= 2")
+        elif np.any(np.diff(ocv_soc) <= 0.0):
+            errors.append(f"{label}: battery.ocv_soc must be strictly increasing")
+    if errors:
+        raise AirframeError("\n".join(errors))
+
+    inertia = values["body.inertia_cm"]
+    if inertia.size == 3:
+        inertia = np.diag(inertia)
+    elif inertia.size == 9:
+        inertia = inertia.reshape(3, 3)
+    else:
+        raise AirframeError(f"{label}: body.inertia_cm must be 3 (principal) or 9 (full tensor) numbers")
+
+    ns = values["battery.cells_series"]
+    npar = values["battery.cells_parallel"]
+    ke = values["motor.ke"] if "motor.ke" in values else 60.0 / (2.0 * math.pi * values["motor.kv"])
+    scale_r = ns / npar  # stack scaling of cell R (and 1/scale of C)
+    battery = Battery(
+        model=battery_model,
+        cells_series=ns,
+        cells_parallel=npar,
+        capacity_c=values["battery.cell_capacity"] * 3600.0 * npar,
+        cell_min_voltage_v=values["battery.cell_min_voltage"],
+        cutoff_delay_s=values["battery.cutoff_delay"],
+        ideal_voltage_v=values["battery.ideal_voltage"],
+        cell_max_voltage_v=values["battery.cell_max_voltage"],
+        polarization_v=values["battery.polarization"],
+        shepherd_resistance_ohm=values.get("battery.pack_resistance", values["battery.cell_r0"] * scale_r),
+        r0_ohm=values["battery.cell_r0"] * scale_r,
+        r1_ohm=values["battery.cell_r1"] * scale_r,
+        c1_f=values["battery.cell_c1"] / scale_r,
+        r2_ohm=values["battery.cell_r2"] * scale_r,
+        c2_f=values["battery.cell_c2"] / scale_r,
+        ocv_soc=ocv_soc,
+        ocv_cell_v=ocv_cell,
+    )
+    meta = data.get("airframe", {})
+    return Airframe(
+        name=str(meta.get("name", path.stem)),
+        description=str(meta.get("description", "")),
+        layout=str(meta.get("layout", "quad_x")),
+        path=path,
+        body=Body(
+            values["body.mass"],
+            inertia,
+            values["body.cm_offset_frd"],
+            values["body.drag_linear_frd"],
+            values["body.drag_quadratic_frd"],
+        ),
+        rotors=tuple(rotors),
+        propeller=Propeller(
+            values["propeller.diameter"],
+            values["propeller.thrust_linear"],
+            values["propeller.thrust_quadratic"],
+            values["propeller.torque_quadratic"],
+            values["propeller.spin_inertia"],
+        ),
+        motor=Motor(
+            motor_model,
+            values["motor.resistance"],
+            values["motor.inductance"],
+            ke,
+            values["motor.viscous_friction"],
+            values["motor.coulomb_friction"],
+            values["motor.ideal_max_torque"],
+        ),
+        esc=Esc(values["esc.efficiency"], values["esc.brownout_voltage"], values["esc.reference_voltage"]),
+        battery=battery,
+        converter=Converter(
+            values["converter.output_voltage"],
+            values["converter.duty"],
+            values["converter.efficiency"],
+            values["converter.inductance"],
+            values["converter.capacitance"],
+            values["converter.inductor_resistance"],
+            values["converter.switching_frequency"],
+            values["converter.substeps_per_period"],
+        ),
+        loads=tuple(loads),
+        sources=sources,
+    )

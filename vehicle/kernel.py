@@ -1,0 +1,591 @@
+"""The compiled physics step: battery -> bus -> ESCs -> motors -> rotors -> rigid body -> ground.
+
+One call of :func:`step_many` advances the whole coupled system by ``n`` physics steps without
+returning to Python. Each step is split in two parts that suit their dynamics:
+
+1. **Electrical** (stiff, fast): the bus voltage is solved algebraically from the battery EMF and
+   the loads, the motor currents advance with the exact RL solution, battery RC branches and the
+   switched converter advance with ``n_sub`` substeps (1 unless the switched converter is on).
+   Energy accumulators are updated from the same quantities, so the bookkeeping closes.
+2. **Mechanical** (smooth): RK4 over the rigid body and the rotor speeds with the step-average
+   motor torques held, then ground contact.
+
+The layouts of ``x`` (state), ``p`` (parameters), ``rot`` (rotor table) and ``aux`` (outputs and
+inputs such as the throttle) are declared in :mod:`vehicle.layout`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from powertrain.battery import (
+    BATTERY_IDEAL,
+    open_circuit_voltage,
+    rc_branch_derivative,
+    state_of_charge,
+)
+from powertrain.bus import bus_voltage
+from powertrain.dcdc import averaged_input_load, converter_duty, rail_load_current, switched_substep
+from powertrain.esc import esc_duty, esc_input_power
+from powertrain.jit import njit
+from powertrain.motor import friction_torque, ideal_motor_torque, rl_exact_step
+from vehicle.contact import resolve_ground_contact
+from vehicle.layout import (
+    A_ACC,
+    A_ALT_MAX,
+    A_BROWNOUT,
+    A_CUT,
+    A_DUTY,
+    A_IBAT,
+    A_IESC,
+    A_IMOT,
+    A_LOW_T,
+    A_OCV,
+    A_THROTTLE,
+    A_THRUST,
+    A_VBUS,
+    A_VBUS_MAX,
+    A_VBUS_MIN,
+    A_VBUS_MIN_RUN,
+    A_VMOT,
+    A_VRAIL,
+    N_ROTORS,
+    P_ARMED,
+    P_BAT_C1,
+    P_BAT_C2,
+    P_BAT_CAP,
+    P_BAT_CUT_DELAY,
+    P_BAT_K,
+    P_BAT_MODEL,
+    P_BAT_NS,
+    P_BAT_R0,
+    P_BAT_R1,
+    P_BAT_R2,
+    P_BAT_SOC0,
+    P_BAT_VIDEAL,
+    P_BAT_VMAX,
+    P_BAT_VMIN,
+    P_CM,
+    P_CONTACT,
+    P_CONV_C,
+    P_CONV_DUTY,
+    P_CONV_ETA,
+    P_CONV_FSW,
+    P_CONV_L,
+    P_CONV_MODEL,
+    P_CONV_NSUB,
+    P_CONV_RL,
+    P_CONV_VSET,
+    P_DRAG_LIN,
+    P_DRAG_QUAD,
+    P_ESC_ETA,
+    P_ESC_VMIN,
+    P_ESC_VREF,
+    P_EXT_FORCE,
+    P_GRAVITY,
+    P_IDEAL_TMAX,
+    P_INERTIA,
+    P_LOAD_P,
+    P_LOAD_R,
+    P_MASS,
+    P_MINV,
+    P_MOTOR_B,
+    P_MOTOR_KE,
+    P_MOTOR_L,
+    P_MOTOR_MODEL,
+    P_MOTOR_R,
+    P_MOTOR_TC,
+    P_WIND,
+    R_J,
+    R_KQ,
+    R_KT1,
+    R_KT2,
+    R_POS,
+    R_SPIN,
+    X_CHARGE,
+    X_CURRENT,
+    X_E_AERO,
+    X_E_BLOSS,
+    X_E_CHEM,
+    X_E_CONV_IN,
+    X_E_CONV_LOSS,
+    X_E_COPPER,
+    X_E_ESC_IN,
+    X_E_ESC_LOSS,
+    X_E_FRICTION,
+    X_E_LOADS,
+    X_E_MOT_IN,
+    X_E_SHAFT,
+    X_E_TERM,
+    X_IL,
+    X_POS,
+    X_QUAT,
+    X_RC,
+    X_ROTOR,
+    X_VC,
+    X_VEL,
+)
+from vehicle.rotor import rotor_drag_torque, rotor_thrust
+
+MOTOR_IDEAL = 0
+MOTOR_DC = 1
+MOTOR_DC_LOCKED = 2
+CONVERTER_NONE = 0
+CONVERTER_AVERAGED = 1
+CONVERTER_SWITCHED = 2
+
+# mechanical sub-state integrated by RK4: position, velocity, quaternion, body rates, rotor speeds
+N_MECH = 17
+# powers integrated alongside it: friction (4) and aerodynamic shaft work (4)
+N_MECH_POWER = 2 * N_ROTORS
+
+
+@njit
+def mechanical_derivative(
+    y: np.ndarray,
+    p: np.ndarray,
+    rot: np.ndarray,
+    motor_torque: np.ndarray,
+    thrust_speed: np.ndarray,
+    use_thrust_speed: bool,
+    dy: np.ndarray,
+    power: np.ndarray,
+) -> None:
+    """Write d/dt of the mechanical state ``y`` into ``dy`` and the friction/aero powers [W] into ``power``.
+
+    ``motor_torque`` [N m] is the electromagnetic torque on each rotor, held over the step.
+    ``thrust_speed`` [rad/s] replaces the rotor speed in the thrust law when ``use_thrust_speed``
+    (the paper library's locked-shaft motor, whose thrust follows a virtual speed).
+    """
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    # body -> NED rotation matrix, written out to avoid a heap allocation in the hot path
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    wx, wy, wz = y[10], y[11], y[12]
+    m = p[P_MASS]
+    cx, cy, cz = p[P_CM], p[P_CM + 1], p[P_CM + 2]
+
+    # gravity and the external (force-only payload) force, NED -> body
+    g = p[P_GRAVITY]
+    fnx = p[P_EXT_FORCE]
+    fny = p[P_EXT_FORCE + 1]
+    fnz = p[P_EXT_FORCE + 2] + m * g
+    fbx_g = r00 * fnx + r10 * fny + r20 * fnz
+    fby_g = r01 * fnx + r11 * fny + r21 * fnz
+    fbz_g = r02 * fnx + r12 * fny + r22 * fnz
+    fx = fbx_g
+    fy = fby_g
+    fz = fbz_g
+    # gravity acts at the CM; the payload force (at the reference point) adds no moment
+    mgx = r20 * m * g
+    mgy = r21 * m * g
+    mgz = r22 * m * g
+    mx = cy * mgz - cz * mgy
+    my = cz * mgx - cx * mgz
+    mz = cx * mgy - cy * mgx
+
+    # body drag from the air-relative velocity
+    vax = y[3] - p[P_WIND]
+    vay = y[4] - p[P_WIND + 1]
+    vaz = y[5] - p[P_WIND + 2]
+    vbx = r00 * vax + r10 * vay + r20 * vaz
+    vby = r01 * vax + r11 * vay + r21 * vaz
+    vbz = r02 * vax + r12 * vay + r22 * vaz
+    fx -= p[P_DRAG_LIN] * vbx + p[P_DRAG_QUAD] * abs(vbx) * vbx
+    fy -= p[P_DRAG_LIN + 1] * vby + p[P_DRAG_QUAD + 1] * abs(vby) * vby
+    fz -= p[P_DRAG_LIN + 2] * vbz + p[P_DRAG_QUAD + 2] * abs(vbz) * vbz
+
+    # rotors: thrust along -z_body at the hub, reaction torque on the airframe along the spin axis
+    # n = (0, 0, -spin), gyroscopic torque -w x sum(J w_i n)
+    h_rotor_z = 0.0
+    b = p[P_MOTOR_B]
+    tc = p[P_MOTOR_TC]
+    for i in range(N_ROTORS):
+        w_i = y[13 + i]
+        if w_i < 0.0:
+            w_i = 0.0
+        spin = rot[i, R_SPIN]
+        w_thrust = thrust_speed[i] if use_thrust_speed else w_i
+        thrust = rotor_thrust(w_thrust, rot[i, R_KT1], rot[i, R_KT2])
+        q_aero = rotor_drag_torque(w_i, rot[i, R_KQ])
+        tau_f = friction_torque(w_i, b, tc)
+        px, py = rot[i, R_POS], rot[i, R_POS + 1]
+        fz -= thrust
+        # r x (0, 0, -T)
+        mx += py * (-thrust)
+        my -= px * (-thrust)
+        tau_net = motor_torque[i] - tau_f
+        mz += spin * tau_net
+        h_rotor_z += -spin * rot[i, R_J] * w_i
+        dw = (motor_torque[i] - tau_f - q_aero) / rot[i, R_J]
+        if w_i <= 0.0 and dw < 0.0:
+            dw = 0.0
+        dy[13 + i] = dw
+        power[i] = tau_f * w_i
+        power[N_ROTORS + i] = q_aero * w_i
+    # - w x (0, 0, h_z)
+    mx -= wy * h_rotor_z
+    my += wx * h_rotor_z
+
+    # Newton-Euler about the reference point: [a; alpha] = Minv [F - m w x (w x c); M - w x I w]
+    wcx = wy * cz - wz * cy
+    wcy = wz * cx - wx * cz
+    wcz = wx * cy - wy * cx
+    ccx = wy * wcz - wz * wcy
+    ccy = wz * wcx - wx * wcz
+    ccz = wx * wcy - wy * wcx
+    iwx = p[P_INERTIA] * wx + p[P_INERTIA + 1] * wy + p[P_INERTIA + 2] * wz
+    iwy = p[P_INERTIA + 3] * wx + p[P_INERTIA + 4] * wy + p[P_INERTIA + 5] * wz
+    iwz = p[P_INERTIA + 6] * wx + p[P_INERTIA + 7] * wy + p[P_INERTIA + 8] * wz
+    rhs0 = fx - m * ccx
+    rhs1 = fy - m * ccy
+    rhs2 = fz - m * ccz
+    rhs3 = mx - (wy * iwz - wz * iwy)
+    rhs4 = my - (wz * iwx - wx * iwz)
+    rhs5 = mz - (wx * iwy - wy * iwx)
+    acc = np.empty(6)
+    for r in range(6):
+        base = P_MINV + 6 * r
+        acc[r] = (
+            p[base] * rhs0
+            + p[base + 1] * rhs1
+            + p[base + 2] * rhs2
+            + p[base + 3] * rhs3
+            + p[base + 4] * rhs4
+            + p[base + 5] * rhs5
+        )
+    abx, aby, abz = acc[0], acc[1], acc[2]
+    dy[0] = y[3]
+    dy[1] = y[4]
+    dy[2] = y[5]
+    dy[3] = r00 * abx + r01 * aby + r02 * abz
+    dy[4] = r10 * abx + r11 * aby + r12 * abz
+    dy[5] = r20 * abx + r21 * aby + r22 * abz
+    dy[6] = 0.5 * (-qx * wx - qy * wy - qz * wz)
+    dy[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
+    dy[8] = 0.5 * (qw * wy + qz * wx - qx * wz)
+    dy[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
+    dy[10] = acc[3]
+    dy[11] = acc[4]
+    dy[12] = acc[5]
+
+
+@njit
+def _electrical_step(
+    x: np.ndarray,
+    aux: np.ndarray,
+    p: np.ndarray,
+    rot: np.ndarray,
+    ocv_soc: np.ndarray,
+    ocv_v: np.ndarray,
+    t_s: float,
+    dt: float,
+    motor_torque: np.ndarray,
+    thrust_speed: np.ndarray,
+) -> None:
+    """Advance bus, battery, ESCs, motor currents and converter over one physics step ``dt`` [s].
+
+    Writes the step-average electromagnetic torque of each motor into ``motor_torque`` and, for
+    the locked-shaft motor, its virtual thrust speed into ``thrust_speed``.
+    """
+    motor_model = int(p[P_MOTOR_MODEL])
+    battery_model = int(p[P_BAT_MODEL])
+    converter_model = int(p[P_CONV_MODEL])
+    ns = p[P_BAT_NS]
+    r_series = p[P_BAT_R0] if battery_model != BATTERY_IDEAL else 0.0
+    r_m = p[P_MOTOR_R]
+    l_m = p[P_MOTOR_L]
+    ke = p[P_MOTOR_KE]
+    eta_esc = p[P_ESC_ETA]
+    v_ref = p[P_ESC_VREF]
+    v_min_esc = p[P_ESC_VMIN]
+    armed = p[P_ARMED]
+    cut = aux[A_CUT] > 0.5
+
+    n_sub = 1
+    if converter_model == CONVERTER_SWITCHED:
+        n_sub = int(p[P_CONV_NSUB] * p[P_CONV_FSW] * dt + 0.5)
+        if n_sub < 1:
+            n_sub = 1
+    dts = dt / n_sub
+
+    v_bus = aux[A_VBUS]
+    v_min_step = 1e30
+    v_max_step = -1e30
+    i_bat_mean = 0.0
+    ocv_mean = 0.0
+    for k in range(N_ROTORS):
+        motor_torque[k] = 0.0
+        thrust_speed[k] = 0.0
+        aux[A_VMOT + k] = 0.0
+        aux[A_IESC + k] = 0.0
+        aux[A_IMOT + k] = 0.0
+        aux[A_DUTY + k] = 0.0
+
+    for sub in range(n_sub):
+        soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
+        ocv = open_circuit_voltage(
+            battery_model, soc, ns, p[P_BAT_VIDEAL], p[P_BAT_VMAX], p[P_BAT_K], ocv_soc, ocv_v
+        )
+        if cut:
+            ocv = 0.0
+        emf = ocv - x[X_RC] - x[X_RC + 1]
+        if cut:
+            emf = 0.0
+
+        # converter seen from the bus
+        p_conv = 0.0
+        g_conv = 0.0
+        i_src = 0.0
+        switch_on = False
+        if converter_model == CONVERTER_AVERAGED:
+            p_conv, g_conv = averaged_input_load(
+                p[P_CONV_DUTY], p[P_CONV_VSET], p[P_CONV_ETA], p[P_LOAD_P], p[P_LOAD_R]
+            )
+        elif converter_model == CONVERTER_SWITCHED:
+            t_sub = t_s + sub * dts
+            phase = t_sub * p[P_CONV_FSW]
+            phase = phase - math.floor(phase)
+            d_conv = converter_duty(v_bus, p[P_CONV_DUTY], p[P_CONV_VSET])
+            switch_on = phase < d_conv
+            if switch_on:
+                i_src = x[X_IL]
+
+        # the ESC draw depends on the bus voltage (duty, power balance): two fixed-point passes
+        # on the start-of-substep currents are enough since R_bat * d^2 / R_motor << 1
+        p_esc_total = 0.0
+        for _it in range(2):
+            p_esc_total = 0.0
+            for k in range(N_ROTORS):
+                d = esc_duty(aux[A_THROTTLE + k], v_bus, v_ref, armed, v_min_esc)
+                if motor_model == MOTOR_IDEAL:
+                    tau = ideal_motor_torque(d, p[P_IDEAL_TMAX])
+                    p_out = tau * x[X_ROTOR + k]
+                else:
+                    p_out = d * v_bus * x[X_CURRENT + k]
+                p_esc_total += esc_input_power(p_out, eta_esc)
+            v_bus = bus_voltage(emf, r_series, p_esc_total + p_conv, g_conv, i_src)
+
+        # motors over the substep with the duty at this bus voltage
+        p_esc_total = 0.0
+        for k in range(N_ROTORS):
+            d = esc_duty(aux[A_THROTTLE + k], v_bus, v_ref, armed, v_min_esc)
+            v_m = d * v_bus
+            w = x[X_ROTOR + k]
+            if motor_model == MOTOR_IDEAL:
+                tau = ideal_motor_torque(d, p[P_IDEAL_TMAX])
+                p_out = tau * w
+                i_mean = 0.0
+                x[X_E_SHAFT + k] += p_out * dts
+                motor_torque[k] += tau * dts / dt
+            else:
+                emf_m = ke * w if motor_model == MOTOR_DC else 0.0
+                i0 = x[X_CURRENT + k]
+                if d <= 0.0:
+                    # bridge off: the winding is open once the current has decayed through the diodes
+                    i1, i_mean, i_sq = rl_exact_step(i0, -emf_m, r_m, l_m, dts)
+                    p_out = 0.0
+                    v_m = 0.0
+                else:
+                    i1, i_mean, i_sq = rl_exact_step(i0, v_m - emf_m, r_m, l_m, dts)
+                    p_out = v_m * i_mean
+                x[X_CURRENT + k] = i1
+                x[X_E_COPPER + k] += r_m * i_sq
+                x[X_E_SHAFT + k] += emf_m * i_mean * dts
+                motor_torque[k] += ke * i_mean * dts / dt
+                if motor_model == MOTOR_DC_LOCKED:
+                    thrust_speed[k] += v_m / ke * dts / dt
+            p_in = esc_input_power(p_out, eta_esc)
+            p_esc_total += p_in
+            x[X_E_ESC_IN + k] += p_in * dts
+            x[X_E_ESC_LOSS + k] += (p_in - p_out) * dts
+            x[X_E_MOT_IN + k] += p_out * dts
+            aux[A_VMOT + k] += v_m * dts / dt
+            aux[A_IMOT + k] += i_mean * dts / dt
+            aux[A_DUTY + k] += d * dts / dt
+            if v_bus > 0.0:
+                aux[A_IESC + k] += p_in / v_bus * dts / dt
+
+        # the bus at the substep-average ESC power: the battery current follows from it
+        v_bus = bus_voltage(emf, r_series, p_esc_total + p_conv, g_conv, i_src)
+        i_conv = 0.0
+        if v_bus > 0.0:
+            i_conv = p_conv / v_bus + g_conv * v_bus + i_src
+        i_esc = p_esc_total / v_bus if v_bus > 0.0 else 0.0
+        i_bat = i_esc + i_conv
+        if cut:
+            i_bat = 0.0
+
+        # converter internals
+        if converter_model == CONVERTER_AVERAGED:
+            p_in_conv = p_conv + g_conv * v_bus * v_bus
+            x[X_E_CONV_IN] += p_in_conv * dts
+            x[X_E_LOADS] += p[P_CONV_ETA] * p_in_conv * dts
+            x[X_E_CONV_LOSS] += (1.0 - p[P_CONV_ETA]) * p_in_conv * dts
+            d_conv = converter_duty(v_bus, p[P_CONV_DUTY], p[P_CONV_VSET])
+            aux[A_VRAIL] = d_conv * v_bus
+        elif converter_model == CONVERTER_SWITCHED:
+            i_load = rail_load_current(x[X_VC], p[P_LOAD_P], p[P_LOAD_R], p[P_CONV_VSET])
+            i_l0 = x[X_IL]
+            e_stored0 = 0.5 * p[P_CONV_L] * i_l0 * i_l0 + 0.5 * p[P_CONV_C] * x[X_VC] * x[X_VC]
+            i_l1, v_c1 = switched_substep(
+                i_l0,
+                x[X_VC],
+                switch_on,
+                v_bus,
+                p[P_CONV_L],
+                p[P_CONV_C],
+                p[P_CONV_RL],
+                i_load,
+                dts,
+            )
+            p_in_conv = v_bus * i_src
+            p_load = x[X_VC] * i_load
+            x[X_IL] = i_l1
+            x[X_VC] = v_c1
+            e_stored1 = 0.5 * p[P_CONV_L] * i_l1 * i_l1 + 0.5 * p[P_CONV_C] * v_c1 * v_c1
+            x[X_E_CONV_IN] += p_in_conv * dts
+            x[X_E_LOADS] += p_load * dts
+            # what is neither load nor stored is lost (inductor resistance, the diode's clamp)
+            x[X_E_CONV_LOSS] += p_in_conv * dts - p_load * dts - (e_stored1 - e_stored0)
+            aux[A_VRAIL] = v_c1
+
+        # battery
+        x[X_CHARGE] += i_bat * dts
+        x[X_E_CHEM] += ocv * i_bat * dts
+        x[X_E_TERM] += v_bus * i_bat * dts
+        loss = r_series * i_bat * i_bat
+        if battery_model != BATTERY_IDEAL:
+            if p[P_BAT_R1] > 0.0:
+                loss += x[X_RC] * x[X_RC] / p[P_BAT_R1]
+                x[X_RC] += rc_branch_derivative(i_bat, x[X_RC], p[P_BAT_R1], p[P_BAT_C1]) * dts
+            if p[P_BAT_R2] > 0.0:
+                loss += x[X_RC + 1] * x[X_RC + 1] / p[P_BAT_R2]
+                x[X_RC + 1] += rc_branch_derivative(i_bat, x[X_RC + 1], p[P_BAT_R2], p[P_BAT_C2]) * dts
+        x[X_E_BLOSS] += loss * dts
+
+        i_bat_mean += i_bat * dts / dt
+        ocv_mean += ocv * dts / dt
+        if v_bus < v_min_step:
+            v_min_step = v_bus
+        if v_bus > v_max_step:
+            v_max_step = v_bus
+
+    aux[A_VBUS] = v_bus
+    aux[A_VBUS_MIN] = v_min_step
+    aux[A_VBUS_MAX] = v_max_step
+    aux[A_IBAT] = i_bat_mean
+    aux[A_OCV] = ocv_mean
+    if converter_model == CONVERTER_NONE:
+        aux[A_VRAIL] = 0.0
+
+    # pack protection: terminal cell voltage below the minimum for longer than the delay
+    if battery_model != BATTERY_IDEAL and not cut:
+        soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
+        if v_min_step / ns < p[P_BAT_VMIN] or soc <= 0.0:
+            aux[A_LOW_T] += dt
+        else:
+            aux[A_LOW_T] = 0.0
+        if aux[A_LOW_T] >= p[P_BAT_CUT_DELAY] or soc <= 0.0:
+            aux[A_CUT] = 1.0
+    if armed > 0.5 and v_bus < v_min_esc:
+        aux[A_BROWNOUT] += 1.0
+    if v_min_step < aux[A_VBUS_MIN_RUN]:
+        aux[A_VBUS_MIN_RUN] = v_min_step
+
+
+@njit
+def physics_step(
+    x: np.ndarray,
+    aux: np.ndarray,
+    p: np.ndarray,
+    rot: np.ndarray,
+    ocv_soc: np.ndarray,
+    ocv_v: np.ndarray,
+    t_s: float,
+    dt: float,
+    scratch: np.ndarray,
+) -> None:
+    """Advance the coupled system by one physics step ``dt`` [s] starting at time ``t_s`` [s]."""
+    motor_torque = scratch[0:4]
+    thrust_speed = scratch[4:8]
+    _electrical_step(x, aux, p, rot, ocv_soc, ocv_v, t_s, dt, motor_torque, thrust_speed)
+    use_thrust_speed = int(p[P_MOTOR_MODEL]) == MOTOR_DC_LOCKED
+
+    # RK4 on the mechanical sub-state, with friction and aero power integrated alongside
+    y0 = x[0:N_MECH].copy()
+    k1 = np.empty(N_MECH)
+    k2 = np.empty(N_MECH)
+    k3 = np.empty(N_MECH)
+    k4 = np.empty(N_MECH)
+    p1 = np.empty(N_MECH_POWER)
+    p2 = np.empty(N_MECH_POWER)
+    p3 = np.empty(N_MECH_POWER)
+    p4 = np.empty(N_MECH_POWER)
+    yt = np.empty(N_MECH)
+    mechanical_derivative(y0, p, rot, motor_torque, thrust_speed, use_thrust_speed, k1, p1)
+    for j in range(N_MECH):
+        yt[j] = y0[j] + 0.5 * dt * k1[j]
+    mechanical_derivative(yt, p, rot, motor_torque, thrust_speed, use_thrust_speed, k2, p2)
+    for j in range(N_MECH):
+        yt[j] = y0[j] + 0.5 * dt * k2[j]
+    mechanical_derivative(yt, p, rot, motor_torque, thrust_speed, use_thrust_speed, k3, p3)
+    for j in range(N_MECH):
+        yt[j] = y0[j] + dt * k3[j]
+    mechanical_derivative(yt, p, rot, motor_torque, thrust_speed, use_thrust_speed, k4, p4)
+    for j in range(N_MECH):
+        x[j] = y0[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    for k in range(N_ROTORS):
+        x[X_E_FRICTION + k] += dt / 6.0 * (p1[k] + 2.0 * p2[k] + 2.0 * p3[k] + p4[k])
+        x[X_E_AERO + k] += (
+            dt / 6.0 * (p1[N_ROTORS + k] + 2.0 * p2[N_ROTORS + k] + 2.0 * p3[N_ROTORS + k] + p4[N_ROTORS + k])
+        )
+        if x[X_ROTOR + k] < 0.0:
+            x[X_ROTOR + k] = 0.0
+
+    # keep the attitude a unit quaternion
+    qn = math.sqrt(x[X_QUAT] ** 2 + x[X_QUAT + 1] ** 2 + x[X_QUAT + 2] ** 2 + x[X_QUAT + 3] ** 2)
+    for j in range(4):
+        x[X_QUAT + j] /= qn
+
+    if p[P_CONTACT] > 0.5:
+        resolve_ground_contact(x, aux, y0, dt)
+
+    for j in range(3):
+        aux[A_ACC + j] = (x[X_VEL + j] - y0[X_VEL + j]) / dt
+    for k in range(N_ROTORS):
+        w_t = thrust_speed[k] if use_thrust_speed else x[X_ROTOR + k]
+        aux[A_THRUST + k] = rotor_thrust(w_t, rot[k, R_KT1], rot[k, R_KT2])
+    if -x[X_POS + 2] > aux[A_ALT_MAX]:
+        aux[A_ALT_MAX] = -x[X_POS + 2]
+
+
+@njit
+def step_many(
+    x: np.ndarray,
+    aux: np.ndarray,
+    p: np.ndarray,
+    rot: np.ndarray,
+    ocv_soc: np.ndarray,
+    ocv_v: np.ndarray,
+    t_us: int,
+    dt_us: int,
+    n: int,
+) -> int:
+    """Advance ``n`` physics steps of ``dt_us`` [µs] from integer time ``t_us``; returns the end time [µs]."""
+    scratch = np.zeros(8)
+    dt = dt_us * 1e-6
+    t = t_us
+    for _ in range(n):
+        physics_step(x, aux, p, rot, ocv_soc, ocv_v, t * 1e-6, dt, scratch)
+        t += dt_us
+    return t

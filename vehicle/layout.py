@@ -1,0 +1,264 @@
+"""State, parameter and output vector layouts of the physics kernel, declared once.
+
+The compiled kernel works on flat float64 arrays. Each table below is the single declaration of a
+layout: a name, a size and a unit. The integer offsets that the kernel uses are derived from the
+tables, so adding a field means adding one row.
+
+Frames: world NED (origin at home), body FRD. Quaternions (w, x, y, z), body -> NED.
+Rotor arrays are in PX4 motor order.
+"""
+
+from __future__ import annotations
+
+N_ROTORS = 4
+
+
+def _offsets(fields: tuple[tuple[str, int, str], ...]) -> dict[str, tuple[int, int]]:
+    offsets: dict[str, tuple[int, int]] = {}
+    start = 0
+    for name, size, _unit in fields:
+        if name in offsets:
+            raise ValueError(f"duplicate layout field {name!r}")
+        offsets[name] = (start, size)
+        start += size
+    return offsets
+
+
+# --- state vector x: integrated quantities -------------------------------------------------------
+STATE_FIELDS: tuple[tuple[str, int, str], ...] = (
+    ("position_ned", 3, "m"),  # body reference point (rotor-plane centre)
+    ("velocity_ned", 3, "m/s"),
+    ("quaternion", 4, "-"),  # body FRD -> NED, (w, x, y, z)
+    ("angular_velocity_frd", 3, "rad/s"),
+    ("rotor_speed", N_ROTORS, "rad/s"),
+    ("motor_current", N_ROTORS, "A"),
+    ("battery_charge_drawn", 1, "C"),
+    ("battery_rc_voltage", 2, "V"),  # Thevenin RC branch voltages
+    ("converter_inductor_current", 1, "A"),
+    ("converter_capacitor_voltage", 1, "V"),
+    # energy accumulators, integrated with the same quadrature as the flows they count
+    ("energy_battery_chemical", 1, "J"),  # integral of OCV * i
+    ("energy_battery_terminal", 1, "J"),  # integral of V_terminal * i (energy delivered to the bus)
+    ("energy_battery_loss", 1, "J"),  # R0 and RC branch losses inside the pack
+    ("energy_esc_input", N_ROTORS, "J"),
+    ("energy_esc_loss", N_ROTORS, "J"),
+    ("energy_motor_input", N_ROTORS, "J"),  # at the motor terminals
+    ("energy_motor_copper", N_ROTORS, "J"),
+    ("energy_motor_shaft", N_ROTORS, "J"),  # electromechanical conversion k_e * omega * i
+    ("energy_motor_friction", N_ROTORS, "J"),
+    ("energy_rotor_aero", N_ROTORS, "J"),  # aerodynamic shaft work Q * omega
+    ("energy_converter_input", 1, "J"),
+    ("energy_converter_loss", 1, "J"),
+    ("energy_loads", 1, "J"),  # avionics rail loads
+)
+STATE = _offsets(STATE_FIELDS)
+STATE_SIZE = sum(size for _, size, _ in STATE_FIELDS)
+
+
+def _s(name: str) -> int:
+    return STATE[name][0]
+
+
+X_POS = _s("position_ned")
+X_VEL = _s("velocity_ned")
+X_QUAT = _s("quaternion")
+X_OMEGA = _s("angular_velocity_frd")
+X_ROTOR = _s("rotor_speed")
+X_CURRENT = _s("motor_current")
+X_CHARGE = _s("battery_charge_drawn")
+X_RC = _s("battery_rc_voltage")
+X_IL = _s("converter_inductor_current")
+X_VC = _s("converter_capacitor_voltage")
+X_E_CHEM = _s("energy_battery_chemical")
+X_E_TERM = _s("energy_battery_terminal")
+X_E_BLOSS = _s("energy_battery_loss")
+X_E_ESC_IN = _s("energy_esc_input")
+X_E_ESC_LOSS = _s("energy_esc_loss")
+X_E_MOT_IN = _s("energy_motor_input")
+X_E_COPPER = _s("energy_motor_copper")
+X_E_SHAFT = _s("energy_motor_shaft")
+X_E_FRICTION = _s("energy_motor_friction")
+X_E_AERO = _s("energy_rotor_aero")
+X_E_CONV_IN = _s("energy_converter_input")
+X_E_CONV_LOSS = _s("energy_converter_loss")
+X_E_LOADS = _s("energy_loads")
+
+# --- parameter vector p: scalars of the models ---------------------------------------------------
+PARAM_FIELDS: tuple[tuple[str, int, str], ...] = (
+    ("mass", 1, "kg"),
+    ("cm_offset_frd", 3, "m"),  # centre of mass relative to the reference point
+    ("inertia_ref", 9, "kg m^2"),  # about the reference point, body axes, row-major
+    ("mass_matrix_inverse", 36, "-"),  # inverse of the 6x6 Newton-Euler matrix about the reference
+    ("gravity", 1, "m/s^2"),
+    ("drag_linear_frd", 3, "N s/m"),
+    ("drag_quadratic_frd", 3, "N s^2/m^2"),
+    ("wind_ned", 3, "m/s"),
+    ("external_force_ned", 3, "N"),  # the paper's force-only payload, applied at the reference
+    ("motor_model", 1, "enum"),  # 0 ideal torque source, 1 PM DC, 2 PM DC with locked shaft
+    ("motor_resistance", 1, "ohm"),
+    ("motor_inductance", 1, "H"),
+    ("motor_ke", 1, "V s/rad"),  # back-EMF constant; torque constant k_t = k_e (SI)
+    ("motor_viscous_friction", 1, "N m s/rad"),
+    ("motor_coulomb_friction", 1, "N m"),
+    ("ideal_motor_max_torque", 1, "N m"),  # ideal motor: torque = throttle * max torque
+    ("esc_efficiency", 1, "-"),
+    ("esc_brownout_voltage", 1, "V"),
+    ("esc_reference_voltage", 1, "V"),  # > 0: duty = throttle * V_ref / V_bus (speed controller)
+    ("battery_model", 1, "enum"),  # 0 ideal, 1 Shepherd, 2 Thevenin
+    ("battery_cells_series", 1, "-"),
+    ("battery_capacity", 1, "C"),  # pack capacity Q_cell * n_p
+    ("battery_initial_soc", 1, "-"),
+    ("battery_ideal_voltage", 1, "V"),
+    ("battery_cell_max_voltage", 1, "V"),  # Shepherd v_cell,max
+    ("battery_polarization", 1, "V"),  # Shepherd K_bat
+    ("battery_r0", 1, "ohm"),  # pack series resistance
+    ("battery_r1", 1, "ohm"),
+    ("battery_c1", 1, "F"),
+    ("battery_r2", 1, "ohm"),
+    ("battery_c2", 1, "F"),
+    ("battery_cell_min_voltage", 1, "V"),  # protection cut-off
+    ("battery_cutoff_delay", 1, "s"),
+    ("converter_model", 1, "enum"),  # 0 none, 1 averaged, 2 switched
+    ("converter_output_voltage", 1, "V"),  # regulated set-point (used when duty <= 0)
+    ("converter_duty", 1, "-"),  # fixed duty; <= 0 means regulated D = V_set / V_in
+    ("converter_efficiency", 1, "-"),  # averaged model
+    ("converter_inductance", 1, "H"),
+    ("converter_capacitance", 1, "F"),
+    ("converter_inductor_resistance", 1, "ohm"),
+    ("converter_switching_frequency", 1, "Hz"),
+    ("converter_substeps_per_period", 1, "-"),
+    ("load_power", 1, "W"),  # constant-power avionics loads on the rail
+    ("load_resistance", 1, "ohm"),  # resistive loads on the rail (<= 0: none)
+    ("armed", 1, "bool"),
+    ("ground_contact", 1, "bool"),
+)
+PARAM = _offsets(PARAM_FIELDS)
+PARAM_SIZE = sum(size for _, size, _ in PARAM_FIELDS)
+
+
+def _p(name: str) -> int:
+    return PARAM[name][0]
+
+
+P_MASS = _p("mass")
+P_CM = _p("cm_offset_frd")
+P_INERTIA = _p("inertia_ref")
+P_MINV = _p("mass_matrix_inverse")
+P_GRAVITY = _p("gravity")
+P_DRAG_LIN = _p("drag_linear_frd")
+P_DRAG_QUAD = _p("drag_quadratic_frd")
+P_WIND = _p("wind_ned")
+P_EXT_FORCE = _p("external_force_ned")
+P_MOTOR_MODEL = _p("motor_model")
+P_MOTOR_R = _p("motor_resistance")
+P_MOTOR_L = _p("motor_inductance")
+P_MOTOR_KE = _p("motor_ke")
+P_MOTOR_B = _p("motor_viscous_friction")
+P_MOTOR_TC = _p("motor_coulomb_friction")
+P_IDEAL_TMAX = _p("ideal_motor_max_torque")
+P_ESC_ETA = _p("esc_efficiency")
+P_ESC_VMIN = _p("esc_brownout_voltage")
+P_ESC_VREF = _p("esc_reference_voltage")
+P_BAT_MODEL = _p("battery_model")
+P_BAT_NS = _p("battery_cells_series")
+P_BAT_CAP = _p("battery_capacity")
+P_BAT_SOC0 = _p("battery_initial_soc")
+P_BAT_VIDEAL = _p("battery_ideal_voltage")
+P_BAT_VMAX = _p("battery_cell_max_voltage")
+P_BAT_K = _p("battery_polarization")
+P_BAT_R0 = _p("battery_r0")
+P_BAT_R1 = _p("battery_r1")
+P_BAT_C1 = _p("battery_c1")
+P_BAT_R2 = _p("battery_r2")
+P_BAT_C2 = _p("battery_c2")
+P_BAT_VMIN = _p("battery_cell_min_voltage")
+P_BAT_CUT_DELAY = _p("battery_cutoff_delay")
+P_CONV_MODEL = _p("converter_model")
+P_CONV_VSET = _p("converter_output_voltage")
+P_CONV_DUTY = _p("converter_duty")
+P_CONV_ETA = _p("converter_efficiency")
+P_CONV_L = _p("converter_inductance")
+P_CONV_C = _p("converter_capacitance")
+P_CONV_RL = _p("converter_inductor_resistance")
+P_CONV_FSW = _p("converter_switching_frequency")
+P_CONV_NSUB = _p("converter_substeps_per_period")
+P_LOAD_P = _p("load_power")
+P_LOAD_R = _p("load_resistance")
+P_ARMED = _p("armed")
+P_CONTACT = _p("ground_contact")
+
+# --- rotor table: one row per rotor (PX4 order) ---------------------------------------------------
+ROTOR_FIELDS: tuple[tuple[str, int, str], ...] = (
+    ("position_frd", 3, "m"),  # hub relative to the reference point
+    ("spin", 1, "+1 CCW / -1 CW seen from above"),
+    ("thrust_linear", 1, "N s/rad"),  # T = k1 * w + k2 * w^2
+    ("thrust_quadratic", 1, "N s^2/rad^2"),
+    ("torque_quadratic", 1, "N m s^2/rad^2"),  # Q = kq * w^2
+    ("spin_inertia", 1, "kg m^2"),  # rotor + propeller about the spin axis
+)
+ROTOR = _offsets(ROTOR_FIELDS)
+ROTOR_SIZE = sum(size for _, size, _ in ROTOR_FIELDS)
+R_POS = ROTOR["position_frd"][0]
+R_SPIN = ROTOR["spin"][0]
+R_KT1 = ROTOR["thrust_linear"][0]
+R_KT2 = ROTOR["thrust_quadratic"][0]
+R_KQ = ROTOR["torque_quadratic"][0]
+R_J = ROTOR["spin_inertia"][0]
+
+# --- outputs of the last kernel step (not integrated) -------------------------------------------
+AUX_FIELDS: tuple[tuple[str, int, str], ...] = (
+    ("bus_voltage", 1, "V"),
+    ("bus_voltage_step_min", 1, "V"),  # within the last physics step (switched ripple)
+    ("bus_voltage_step_max", 1, "V"),
+    ("battery_current", 1, "A"),  # step average, discharge positive
+    ("battery_ocv", 1, "V"),
+    ("rail_voltage", 1, "V"),
+    ("acceleration_ned", 3, "m/s^2"),  # kinematic, step average
+    ("esc_duty", N_ROTORS, "-"),
+    ("motor_voltage", N_ROTORS, "V"),
+    ("esc_input_current", N_ROTORS, "A"),
+    ("motor_current_avg", N_ROTORS, "A"),
+    ("rotor_thrust", N_ROTORS, "N"),
+    ("on_ground", 1, "bool"),
+    ("impact_speed", 1, "m/s"),  # speed of the last touchdown
+    ("impact_count", 1, "-"),
+    ("battery_cut_off", 1, "bool"),
+    ("battery_low_timer", 1, "s"),
+    ("bus_voltage_min_run", 1, "V"),
+    ("altitude_max_run", 1, "m"),
+    ("brownout_steps", 1, "-"),
+    ("throttle", N_ROTORS, "-"),  # commanded throttle 0..1 (input, PX4 order)
+)
+AUX = _offsets(AUX_FIELDS)
+AUX_SIZE = sum(size for _, size, _ in AUX_FIELDS)
+
+
+def _a(name: str) -> int:
+    return AUX[name][0]
+
+
+A_VBUS = _a("bus_voltage")
+A_VBUS_MIN = _a("bus_voltage_step_min")
+A_VBUS_MAX = _a("bus_voltage_step_max")
+A_IBAT = _a("battery_current")
+A_OCV = _a("battery_ocv")
+A_VRAIL = _a("rail_voltage")
+A_ACC = _a("acceleration_ned")
+A_DUTY = _a("esc_duty")
+A_VMOT = _a("motor_voltage")
+A_IESC = _a("esc_input_current")
+A_IMOT = _a("motor_current_avg")
+A_THRUST = _a("rotor_thrust")
+A_ON_GROUND = _a("on_ground")
+A_IMPACT = _a("impact_speed")
+A_IMPACT_N = _a("impact_count")
+A_CUT = _a("battery_cut_off")
+A_LOW_T = _a("battery_low_timer")
+A_VBUS_MIN_RUN = _a("bus_voltage_min_run")
+A_ALT_MAX = _a("altitude_max_run")
+A_BROWNOUT = _a("brownout_steps")
+A_THROTTLE = _a("throttle")
+
+MOTOR_MODELS = {"ideal": 0, "dc": 1, "dc_locked": 2}
+BATTERY_MODELS = {"ideal": 0, "shepherd": 1, "thevenin": 2}
+CONVERTER_MODELS = {"none": 0, "averaged": 1, "switched": 2}

@@ -1,0 +1,318 @@
+"""Assemble the kernel's parameter arrays and initial state from an airframe and model choices.
+
+This is the one place where an :class:`~vehicle.airframe.Airframe` (plus the fidelity choices,
+payload and initial pose) becomes the flat arrays of :mod:`vehicle.layout`. It also computes the
+steady hover command of a vehicle, used by the open-loop hover input and by tests.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from powertrain.battery import open_circuit_voltage
+from powertrain.bus import bus_voltage
+from powertrain.dcdc import averaged_input_load
+from vehicle.airframe import Airframe
+from vehicle.layout import (
+    A_ON_GROUND,
+    A_VBUS,
+    A_VBUS_MIN_RUN,
+    AUX_SIZE,
+    BATTERY_MODELS,
+    CONVERTER_MODELS,
+    MOTOR_MODELS,
+    P_ARMED,
+    P_BAT_C1,
+    P_BAT_C2,
+    P_BAT_CAP,
+    P_BAT_CUT_DELAY,
+    P_BAT_K,
+    P_BAT_MODEL,
+    P_BAT_NS,
+    P_BAT_R0,
+    P_BAT_R1,
+    P_BAT_R2,
+    P_BAT_SOC0,
+    P_BAT_VIDEAL,
+    P_BAT_VMAX,
+    P_BAT_VMIN,
+    P_CM,
+    P_CONTACT,
+    P_CONV_C,
+    P_CONV_DUTY,
+    P_CONV_ETA,
+    P_CONV_FSW,
+    P_CONV_L,
+    P_CONV_MODEL,
+    P_CONV_NSUB,
+    P_CONV_RL,
+    P_CONV_VSET,
+    P_DRAG_LIN,
+    P_DRAG_QUAD,
+    P_ESC_ETA,
+    P_ESC_VMIN,
+    P_ESC_VREF,
+    P_EXT_FORCE,
+    P_GRAVITY,
+    P_IDEAL_TMAX,
+    P_INERTIA,
+    P_LOAD_P,
+    P_LOAD_R,
+    P_MASS,
+    P_MINV,
+    P_MOTOR_B,
+    P_MOTOR_KE,
+    P_MOTOR_L,
+    P_MOTOR_MODEL,
+    P_MOTOR_R,
+    P_MOTOR_TC,
+    PARAM_SIZE,
+    R_J,
+    R_KQ,
+    R_KT1,
+    R_KT2,
+    R_POS,
+    R_SPIN,
+    ROTOR_SIZE,
+    STATE_SIZE,
+    X_POS,
+    X_QUAT,
+    X_VEL,
+)
+from vehicle.rigid_body import inertia_about_reference, mass_matrix_inverse
+from vehicle.world import STANDARD_GRAVITY
+
+
+@dataclass(frozen=True)
+class ModelChoice:
+    """Which model of each powertrain component runs (the fidelity ladder resolves to this)."""
+
+    motor: str  # "ideal" | "dc" | "dc_locked"
+    battery: str  # "ideal" | "shepherd" | "thevenin"
+    converter: str  # "none" | "averaged" | "switched"
+    initial_soc: float = 1.0
+
+
+def euler_to_quaternion(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """Quaternion (w, x, y, z), body FRD -> NED, of ZYX Euler angles [rad]."""
+    cr, sr = math.cos(0.5 * roll_rad), math.sin(0.5 * roll_rad)
+    cp, sp = math.cos(0.5 * pitch_rad), math.sin(0.5 * pitch_rad)
+    cy, sy = math.cos(0.5 * yaw_rad), math.sin(0.5 * yaw_rad)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def quaternion_to_euler(q: np.ndarray) -> tuple[float, float, float]:
+    """ZYX Euler angles (roll, pitch, yaw) [rad] of a quaternion (w, x, y, z)."""
+    w, x, y, z = (float(v) for v in q)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def set_mass_properties(
+    p: np.ndarray,
+    airframe: Airframe,
+    payload_mass_kg: float = 0.0,
+    payload_offset_frd_m: np.ndarray | None = None,
+) -> None:
+    """Write mass, CM offset, inertia about the reference and the inverse mass matrix into ``p``.
+
+    A payload of ``payload_mass_kg`` [kg] is a point mass at ``payload_offset_frd_m`` [m, FRD]
+    from the reference point; it moves the CM and adds its parallel-axis inertia.
+    """
+    body = airframe.body
+    m_body = body.mass_kg
+    c_body = np.asarray(body.cm_offset_frd_m, dtype=float)
+    inertia_ref = inertia_about_reference(m_body, body.inertia_cm_kg_m2, c_body)
+    mass = m_body
+    moment = m_body * c_body
+    if payload_mass_kg > 0.0:
+        r = np.zeros(3) if payload_offset_frd_m is None else np.asarray(payload_offset_frd_m, dtype=float)
+        inertia_ref = inertia_ref + inertia_about_reference(payload_mass_kg, np.zeros((3, 3)), r)
+        mass += payload_mass_kg
+        moment = moment + payload_mass_kg * r
+    cm = moment / mass
+    p[P_MASS] = mass
+    p[P_CM : P_CM + 3] = cm
+    p[P_INERTIA : P_INERTIA + 9] = inertia_ref.reshape(9)
+    p[P_MINV : P_MINV + 36] = mass_matrix_inverse(mass, inertia_ref, cm).reshape(36)
+
+
+def build_parameters(
+    airframe: Airframe, choice: ModelChoice, gravity_m_s2: float = STANDARD_GRAVITY
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel inputs ``(p, rot, ocv_soc, ocv_cell_v)`` for ``airframe`` run with ``choice``."""
+    for name, table, value in (
+        ("motor", MOTOR_MODELS, choice.motor),
+        ("battery", BATTERY_MODELS, choice.battery),
+        ("converter", CONVERTER_MODELS, choice.converter),
+    ):
+        if value not in table:
+            raise ValueError(f"{name} model {value!r} is not one of {sorted(table)}")
+    p = np.zeros(PARAM_SIZE)
+    set_mass_properties(p, airframe)
+    body = airframe.body
+    p[P_GRAVITY] = gravity_m_s2
+    p[P_DRAG_LIN : P_DRAG_LIN + 3] = body.drag_linear_frd
+    p[P_DRAG_QUAD : P_DRAG_QUAD + 3] = body.drag_quadratic_frd
+    motor = airframe.motor
+    p[P_MOTOR_MODEL] = MOTOR_MODELS[choice.motor]
+    p[P_MOTOR_R] = motor.resistance_ohm
+    p[P_MOTOR_L] = motor.inductance_h
+    p[P_MOTOR_KE] = motor.ke_v_s_rad
+    p[P_MOTOR_B] = motor.viscous_friction
+    p[P_MOTOR_TC] = motor.coulomb_friction_n_m
+    p[P_IDEAL_TMAX] = motor.ideal_max_torque_n_m
+    esc = airframe.esc
+    ideal_power = choice.battery == "ideal"
+    # "ideal power" (fidelity 1-2) means a lossless source: no ESC loss and no brown-out either
+    p[P_ESC_ETA] = 1.0 if ideal_power else esc.efficiency
+    p[P_ESC_VMIN] = 0.0 if ideal_power else esc.brownout_voltage_v
+    p[P_ESC_VREF] = esc.reference_voltage_v
+    bat = airframe.battery
+    p[P_BAT_MODEL] = BATTERY_MODELS[choice.battery]
+    p[P_BAT_NS] = bat.cells_series
+    p[P_BAT_CAP] = bat.capacity_c
+    p[P_BAT_SOC0] = choice.initial_soc
+    p[P_BAT_VIDEAL] = bat.ideal_voltage_v
+    p[P_BAT_VMAX] = bat.cell_max_voltage_v
+    p[P_BAT_K] = bat.polarization_v
+    if choice.battery == "shepherd":
+        p[P_BAT_R0] = bat.shepherd_resistance_ohm
+    else:
+        p[P_BAT_R0] = bat.r0_ohm
+        p[P_BAT_R1] = bat.r1_ohm
+        p[P_BAT_C1] = bat.c1_f
+        p[P_BAT_R2] = bat.r2_ohm
+        p[P_BAT_C2] = bat.c2_f
+    p[P_BAT_VMIN] = bat.cell_min_voltage_v
+    p[P_BAT_CUT_DELAY] = bat.cutoff_delay_s
+    conv = airframe.converter
+    p[P_CONV_MODEL] = CONVERTER_MODELS[choice.converter]
+    p[P_CONV_VSET] = conv.output_voltage_v
+    p[P_CONV_DUTY] = conv.duty
+    p[P_CONV_ETA] = conv.efficiency
+    p[P_CONV_L] = conv.inductance_h
+    p[P_CONV_C] = conv.capacitance_f
+    p[P_CONV_RL] = conv.inductor_resistance_ohm
+    p[P_CONV_FSW] = conv.switching_frequency_hz
+    p[P_CONV_NSUB] = conv.substeps_per_period
+    p[P_LOAD_P] = airframe.total_load_power_w
+    p[P_LOAD_R] = airframe.total_load_resistance_ohm
+    p[P_ARMED] = 0.0
+    p[P_CONTACT] = 1.0
+    p[P_EXT_FORCE : P_EXT_FORCE + 3] = 0.0
+
+    rot = np.zeros((len(airframe.rotors), ROTOR_SIZE))
+    prop = airframe.propeller
+    for i, r in enumerate(airframe.rotors):
+        rot[i, R_POS : R_POS + 3] = r.position_frd_m
+        rot[i, R_SPIN] = r.spin
+        rot[i, R_KT1] = prop.thrust_linear
+        rot[i, R_KT2] = prop.thrust_quadratic
+        rot[i, R_KQ] = prop.torque_quadratic
+        rot[i, R_J] = prop.spin_inertia_kg_m2
+    return p, rot, np.ascontiguousarray(bat.ocv_soc), np.ascontiguousarray(bat.ocv_cell_v)
+
+
+def initial_state(
+    position_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    velocity_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    attitude_euler_rad: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """A state vector at rest in the given pose, with motors stopped and the battery untouched."""
+    x = np.zeros(STATE_SIZE)
+    x[X_POS : X_POS + 3] = position_ned_m
+    x[X_VEL : X_VEL + 3] = velocity_ned_m_s
+    x[X_QUAT : X_QUAT + 4] = euler_to_quaternion(*attitude_euler_rad)
+    return x
+
+
+def initial_aux(p: np.ndarray, ocv_soc: np.ndarray, ocv_v: np.ndarray, on_ground: bool) -> np.ndarray:
+    """The kernel's output/input array before the first step."""
+    aux = np.zeros(AUX_SIZE)
+    aux[A_VBUS] = pack_emf(p, ocv_soc, ocv_v, p[P_BAT_SOC0])
+    aux[A_VBUS_MIN_RUN] = math.inf
+    aux[A_ON_GROUND] = 1.0 if on_ground else 0.0
+    return aux
+
+
+def pack_emf(p: np.ndarray, ocv_soc: np.ndarray, ocv_v: np.ndarray, soc: float) -> float:
+    """Open-circuit pack voltage [V] at ``soc`` [-] for the battery model in ``p``."""
+    return open_circuit_voltage(
+        int(p[P_BAT_MODEL]), soc, p[P_BAT_NS], p[P_BAT_VIDEAL], p[P_BAT_VMAX], p[P_BAT_K], ocv_soc, ocv_v
+    )
+
+
+@dataclass(frozen=True)
+class HoverPoint:
+    """Steady hover of a vehicle with all rotors equal."""
+
+    rotor_speed_rad_s: float
+    thrust_per_rotor_n: float
+    motor_current_a: float
+    motor_voltage_v: float
+    bus_voltage_v: float
+    throttle: float  # the ESC command [0..1]
+    electrical_power_w: float  # drawn from the bus, all four ESCs plus the converter
+
+
+def hover_point(
+    p: np.ndarray, rot: np.ndarray, emf_v: float, vertical_force_n: float | None = None
+) -> HoverPoint:
+    """Hover equilibrium: thrust = weight (+ the external force) shared equally by the rotors.
+
+    ``emf_v`` [V] is the pack EMF behind the series resistance (OCV minus RC voltages).
+    """
+    n = rot.shape[0]
+    weight = p[P_MASS] * p[P_GRAVITY] + p[P_EXT_FORCE + 2] if vertical_force_n is None else vertical_force_n
+    thrust = weight / n
+    k1, k2, kq = rot[0, R_KT1], rot[0, R_KT2], rot[0, R_KQ]
+    if k2 > 0.0:
+        w = (-k1 + math.sqrt(k1 * k1 + 4.0 * k2 * thrust)) / (2.0 * k2)
+    else:
+        w = thrust / k1
+    model = int(p[P_MOTOR_MODEL])
+    ke, r_m = p[P_MOTOR_KE], p[P_MOTOR_R]
+    if model == MOTOR_MODELS["dc_locked"]:
+        # the library's locked shaft: thrust follows v/k_e, the blade spins up on the drag alone
+        v_m = ke * w
+        i_m = v_m / r_m
+    else:
+        torque = kq * w * w + p[P_MOTOR_B] * w + (p[P_MOTOR_TC] if w > 0 else 0.0)
+        i_m = torque / ke
+        v_m = r_m * i_m + ke * w
+    if model == MOTOR_MODELS["ideal"]:
+        torque = kq * w * w + p[P_MOTOR_B] * w + (p[P_MOTOR_TC] if w > 0 else 0.0)
+        p_motor = torque * w
+        i_m = 0.0
+        v_m = 0.0
+    else:
+        p_motor = v_m * i_m
+    eta = p[P_ESC_ETA]
+    p_conv, g_conv = (0.0, 0.0)
+    if int(p[P_CONV_MODEL]) != CONVERTER_MODELS["none"]:
+        p_conv, g_conv = averaged_input_load(
+            p[P_CONV_DUTY], p[P_CONV_VSET], p[P_CONV_ETA], p[P_LOAD_P], p[P_LOAD_R]
+        )
+    r_series = p[P_BAT_R0] if int(p[P_BAT_MODEL]) != BATTERY_MODELS["ideal"] else 0.0
+    p_total = n * p_motor / eta + p_conv
+    v_bus = bus_voltage(emf_v, r_series, p_total, g_conv, 0.0)
+    if model == MOTOR_MODELS["ideal"]:
+        throttle = (torque / p[P_IDEAL_TMAX]) if p[P_IDEAL_TMAX] > 0 else 0.0
+    elif p[P_ESC_VREF] > 0.0:
+        throttle = v_m / p[P_ESC_VREF]
+    else:
+        throttle = v_m / v_bus if v_bus > 0 else 1.0
+    return HoverPoint(w, thrust, i_m, v_m, v_bus, min(max(throttle, 0.0), 1.0), p_total + g_conv * v_bus**2)
