@@ -80,6 +80,7 @@ from vehicle.layout import (
     P_CONV_VSET,
     P_DRAG_LIN,
     P_DRAG_QUAD,
+    P_ESC_CONST_I,
     P_ESC_ETA,
     P_ESC_VMIN,
     P_ESC_VREF,
@@ -310,6 +311,9 @@ def _electrical_step(
     v_min_esc = p[P_ESC_VMIN]
     armed = p[P_ARMED]
     cut = aux[A_CUT] > 0.5
+    # replica of the paper library: constant draw per speed controller, motors on an ideal source
+    const_draw = p[P_ESC_CONST_I]
+    i_const_total = N_ROTORS * const_draw if const_draw > 0.0 else 0.0
 
     n_sub = 1
     if converter_model == CONVERTER_SWITCHED:
@@ -373,7 +377,9 @@ def _electrical_step(
                 else:
                     p_out = d * v_bus * x[X_CURRENT + k]
                 p_esc_total += esc_input_power(p_out, eta_esc)
-            v_bus = bus_voltage(emf, r_series, p_esc_total + p_conv, g_conv, i_src)
+            if const_draw > 0.0:
+                p_esc_total = 0.0
+            v_bus = bus_voltage(emf, r_series, p_esc_total + p_conv, g_conv, i_src + i_const_total)
 
         # motors over the substep with the duty at this bus voltage
         p_esc_total = 0.0
@@ -405,6 +411,8 @@ def _electrical_step(
                 if motor_model == MOTOR_DC_LOCKED:
                     thrust_speed[k] += v_m / ke * dts / dt
             p_in = esc_input_power(p_out, eta_esc)
+            if const_draw > 0.0:
+                p_in = const_draw * v_bus
             p_esc_total += p_in
             x[X_E_ESC_IN + k] += p_in * dts
             x[X_E_ESC_LOSS + k] += (p_in - p_out) * dts
@@ -416,7 +424,11 @@ def _electrical_step(
                 aux[A_IESC + k] += p_in / v_bus * dts / dt
 
         # the bus at the substep-average ESC power: the battery current follows from it
-        v_bus = bus_voltage(emf, r_series, p_esc_total + p_conv, g_conv, i_src)
+        if const_draw > 0.0:
+            v_bus = bus_voltage(emf, r_series, p_conv, g_conv, i_src + i_const_total)
+            p_esc_total = i_const_total * v_bus
+        else:
+            v_bus = bus_voltage(emf, r_series, p_esc_total + p_conv, g_conv, i_src)
         i_conv = 0.0
         if v_bus > 0.0:
             i_conv = p_conv / v_bus + g_conv * v_bus + i_src

@@ -104,6 +104,9 @@ PARAM_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("esc_efficiency", 1, "-"),
     ("esc_brownout_voltage", 1, "V"),
     ("esc_reference_voltage", 1, "V"),  # > 0: duty = throttle * V_ref / V_bus (speed controller)
+    # > 0: the paper library's replica: each speed controller sinks this constant current from the
+    # bus and its motor is fed by an ideal source (reference §5, §12.3); 0 = physical ESC
+    ("esc_constant_draw", 1, "A"),
     ("battery_model", 1, "enum"),  # 0 ideal, 1 Shepherd, 2 Thevenin
     ("battery_cells_series", 1, "-"),
     ("battery_capacity", 1, "C"),  # pack capacity Q_cell * n_p
@@ -159,6 +162,7 @@ P_IDEAL_TMAX = _p("ideal_motor_max_torque")
 P_ESC_ETA = _p("esc_efficiency")
 P_ESC_VMIN = _p("esc_brownout_voltage")
 P_ESC_VREF = _p("esc_reference_voltage")
+P_ESC_CONST_I = _p("esc_constant_draw")
 P_BAT_MODEL = _p("battery_model")
 P_BAT_NS = _p("battery_cells_series")
 P_BAT_CAP = _p("battery_capacity")

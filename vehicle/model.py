@@ -52,6 +52,7 @@ from vehicle.layout import (
     P_CONV_VSET,
     P_DRAG_LIN,
     P_DRAG_QUAD,
+    P_ESC_CONST_I,
     P_ESC_ETA,
     P_ESC_VMIN,
     P_ESC_VREF,
@@ -94,6 +95,8 @@ class ModelChoice:
     battery: str  # "ideal" | "shepherd" | "thevenin"
     converter: str  # "none" | "averaged" | "switched"
     initial_soc: float = 1.0
+    # the paper library's speed controllers draw a constant current each (reference §5); 0 = physical
+    replica_constant_draw_a: float = 0.0
 
 
 def euler_to_quaternion(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
@@ -180,6 +183,7 @@ def build_parameters(
     p[P_ESC_ETA] = 1.0 if ideal_power else esc.efficiency
     p[P_ESC_VMIN] = 0.0 if ideal_power else esc.brownout_voltage_v
     p[P_ESC_VREF] = esc.reference_voltage_v
+    p[P_ESC_CONST_I] = choice.replica_constant_draw_a
     bat = airframe.battery
     p[P_BAT_MODEL] = BATTERY_MODELS[choice.battery]
     p[P_BAT_NS] = bat.cells_series
