@@ -1,0 +1,1 @@
+"""MAVLink bridges: the codec (records <-> wire) and the ground-station / MAVSDK endpoint."""
