@@ -31,7 +31,10 @@ def touchdown_speed(z0: float, vel0: np.ndarray, vel1: np.ndarray, dt: float) ->
 
 @njit
 def resolve_ground_contact(x: np.ndarray, aux: np.ndarray, x_start: np.ndarray, dt: float) -> None:
-    """Project the state after a step onto the ground if it went through it (in place)."""
+    """Project the state after a step onto the ground if it went through it (in place).
+
+    ``x_start`` is the state at the start of the step of ``dt`` [s] (for the touchdown speed).
+    """
     if x[X_POS + 2] < 0.0:
         aux[A_ON_GROUND] = 0.0
         return

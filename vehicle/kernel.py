@@ -356,7 +356,9 @@ def _electrical_step(
                 p[P_CONV_DUTY], p[P_CONV_VSET], p[P_CONV_ETA], p[P_LOAD_P], p[P_LOAD_R]
             )
         elif converter_model == CONVERTER_SWITCHED:
-            t_sub = t_s + sub * dts
+            # sample the PWM at the substep midpoint: substep starts fall on the period
+            # boundaries, where rounding would flip the switch at random (duty jitter)
+            t_sub = t_s + (sub + 0.5) * dts
             phase = t_sub * p[P_CONV_FSW]
             phase = phase - math.floor(phase)
             d_conv = converter_duty(v_bus, p[P_CONV_DUTY], p[P_CONV_VSET])
@@ -507,7 +509,8 @@ def _electrical_step(
             aux[A_LOW_T] += dt
         else:
             aux[A_LOW_T] = 0.0
-        if aux[A_LOW_T] >= p[P_BAT_CUT_DELAY] or soc <= 0.0:
+        # the timer only runs while the voltage is low (a zero delay must not trip a healthy pack)
+        if (aux[A_LOW_T] > 0.0 and aux[A_LOW_T] >= p[P_BAT_CUT_DELAY]) or soc <= 0.0:
             aux[A_CUT] = 1.0
     if armed > 0.5 and v_bus < v_min_esc:
         aux[A_BROWNOUT] += 1.0

@@ -155,7 +155,10 @@ def set_mass_properties(
 def build_parameters(
     airframe: Airframe, choice: ModelChoice, gravity_m_s2: float = STANDARD_GRAVITY
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The kernel inputs ``(p, rot, ocv_soc, ocv_cell_v)`` for ``airframe`` run with ``choice``."""
+    """The kernel inputs ``(p, rot, ocv_soc, ocv_cell_v)`` for ``airframe`` run with ``choice``.
+
+    ``gravity_m_s2`` [m/s^2]; ``ocv_cell_v`` is the cell OCV table [V] over ``ocv_soc`` [-].
+    """
     for name, table, value in (
         ("motor", MOTOR_MODELS, choice.motor),
         ("battery", BATTERY_MODELS, choice.battery),
@@ -235,7 +238,10 @@ def initial_state(
     velocity_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
     attitude_euler_rad: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> np.ndarray:
-    """A state vector at rest in the given pose, with motors stopped and the battery untouched."""
+    """A state vector at rest in the given pose, with motors stopped and the battery untouched.
+
+    Position [m] and velocity [m/s] in NED, attitude as ZYX Euler angles [rad].
+    """
     x = np.zeros(STATE_SIZE)
     x[X_POS : X_POS + 3] = position_ned_m
     x[X_VEL : X_VEL + 3] = velocity_ned_m_s
@@ -244,7 +250,10 @@ def initial_state(
 
 
 def initial_aux(p: np.ndarray, ocv_soc: np.ndarray, ocv_v: np.ndarray, on_ground: bool) -> np.ndarray:
-    """The kernel's output/input array before the first step."""
+    """The kernel's output/input array before the first step.
+
+    The bus starts at the pack's open-circuit voltage [V] (cell table ``ocv_v`` [V] over ``ocv_soc``).
+    """
     aux = np.zeros(AUX_SIZE)
     aux[A_VBUS] = pack_emf(p, ocv_soc, ocv_v, p[P_BAT_SOC0])
     aux[A_VBUS_MIN_RUN] = math.inf

@@ -32,7 +32,11 @@ def inertia_about_reference(
 
 
 def mass_matrix_inverse(mass_kg: float, inertia_ref_kg_m2: np.ndarray, cm_offset_m: np.ndarray) -> np.ndarray:
-    """Inverse of the 6x6 Newton-Euler matrix about the reference point (see module docstring)."""
+    """Inverse of the 6x6 Newton-Euler matrix about the reference point (see module docstring).
+
+    ``mass_kg`` [kg], ``inertia_ref_kg_m2`` [kg m^2] about the reference point, ``cm_offset_m`` [m]
+    (body FRD).
+    """
     c = skew(np.asarray(cm_offset_m, dtype=float))
     m = np.zeros((6, 6))
     m[:3, :3] = mass_kg * np.eye(3)

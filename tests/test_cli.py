@@ -1,0 +1,67 @@
+"""The ``sitl`` command line (sitl/cli.py): validation errors, the scenario list, the run summary
+and its columnar log."""
+
+from __future__ import annotations
+
+import csv
+import re
+
+import pytest
+
+from bridges.logs.columnar import COLUMN_NAMES
+from sitl.cli import main
+
+
+def test_bad_field_exits_2_and_names_field_value_and_range(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text('[scenario]\nairframe = "iris"\nduration_s = 1.0\n\n[wind]\ngust_std_m_s = -1.5\n')
+    code = main(["run", str(path), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "wind.gust_std_m_s" in err
+    assert "-1.5" in err
+    assert "0 <= value <= 30" in err
+
+
+def test_unknown_field_and_bad_type_are_named(tmp_path, capsys):
+    path = tmp_path / "bad2.toml"
+    path.write_text('[scenario]\nairframe = "iris"\nfidelity = 7\nsed = 3\n')
+    code = main(["run", str(path), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "scenario.fidelity" in err and "7" in err and "1 <= value <= 4" in err
+    assert "scenario.sed" in err
+
+
+def test_scenarios_lists_the_bundled_ones(capsys):
+    assert main(["scenarios"]) == 0
+    names = [line.split()[0] for line in capsys.readouterr().out.splitlines() if line.strip()]
+    assert {"hover", "drop", "paper_hover"} <= set(names)
+
+
+def test_run_prints_summary_and_writes_the_documented_log(tmp_path, capsys):
+    log = tmp_path / "run.csv"
+    code = main(["run", "--duration", "2", "--quiet", "--log", str(log)])
+    out = capsys.readouterr().out
+    assert code == 0
+    for label in (
+        "sim time",
+        "real-time factor",
+        "energy",
+        "min bus voltage",
+        "final state of charge",
+        "max altitude",
+    ):
+        assert label in out, f"summary lacks {label!r}:\n{out}"
+    assert re.search(r"sim time\s+2\.000 s", out)
+    soc_percent = float(re.search(r"final state of charge ([0-9.]+) %", out).group(1))
+    with log.open() as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = list(reader)
+    assert tuple(header) == COLUMN_NAMES
+    assert len(rows) >= 100  # 50 Hz for 2 s
+    last = dict(zip(header, rows[-1], strict=True))
+    assert float(last["time_s"]) == pytest.approx(2.0, abs=0.02)
+    assert float(last["battery_soc"]) == pytest.approx(soc_percent / 100.0, abs=1e-3)
+    assert float(last["battery_soc"]) < 1.0  # it drew charge
