@@ -1,4 +1,4 @@
-"""The ``sitl`` command line: ``sitl run [SCENARIO]``, ``sitl scenarios``.
+"""The ``sitl`` command line: ``sitl run [SCENARIO]``, ``sitl scenarios``, ``sitl study paper``.
 
 Errors in scenario or airframe files are printed as the loaders word them (file, field, value,
 allowed range) and the command exits with status 2.
@@ -11,7 +11,9 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from bridges.px4.cli import add_px4_arguments
 from sitl.scenario import ScenarioError, list_scenarios, load_scenario
+from sitl.study.cli import add_study_parser
 from vehicle.airframe import AirframeError
 
 DEFAULT_SCENARIO = "hover"
@@ -62,6 +64,10 @@ def format_summary(scenario: Any, result: Any) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from bridges.mavlink import cli_serve  # MAVLink serving (issue 4): --serve/--mavlink/--mission/--instance
+
+    if cli_serve.wants_serve(args):
+        return cli_serve.serve(args)
     from sitl.runner import run_scenario  # imported late: it compiles the kernel
 
     overrides: dict[str, object] = {}
@@ -69,17 +75,123 @@ def _cmd_run(args: argparse.Namespace) -> int:
         overrides["seed"] = args.seed
     if args.duration is not None:
         overrides["duration"] = args.duration
+    px4 = getattr(args, "autopilot", None) == "px4"
+    if px4 and args.duration is None:
+        from bridges.px4.cli import PX4_RUN_DURATION_S
+
+        overrides["duration"] = PX4_RUN_DURATION_S  # a PX4 flight runs until Ctrl-C
     scenario = load_scenario(args.scenario, overrides)
     mode = None
     if args.realtime:
         mode = "realtime"
     elif args.speedup is not None:
         mode = "speedup"
-    result = run_scenario(
-        scenario, log_path=args.log, clock_mode=mode, speedup=args.speedup, progress=not args.quiet
-    )
+    backend = None
+    if px4:
+        from bridges.px4.cli import backend_from_args
+
+        backend = backend_from_args(args, scenario)
+        mode = "lockstep"  # the PX4 backend paces (free-run at real time, --speed-factor in lockstep)
+    taps = _telemetry_taps(args)
+    tlog = None
+    if args.tlog:
+        from bridges.logs.tlog import TlogWriter
+
+        # handed to the MAVLink endpoint / PX4 bridge once they run from here (TlogWriter.write)
+        tlog = TlogWriter(args.tlog)
+        if backend is not None and hasattr(backend, "tlog"):
+            backend.tlog = tlog  # the PX4 bridge logs every frame in and out
+    try:
+        result = run_scenario(
+            scenario,
+            log_path=args.log,
+            clock_mode=mode,
+            speedup=args.speedup,
+            progress=not args.quiet,
+            taps=taps,
+            backend=backend,
+        )
+    except OSError as exc:
+        if backend is None:
+            raise
+        print(f"sitl: PX4 backend: {exc}", file=sys.stderr)  # e.g. the port is in use
+        return EXIT_BAD_INPUT
+    finally:
+        if tlog is not None:
+            tlog.close()
+    if tlog is not None:
+        print(f"tlog          {tlog.path} ({tlog.frames_written} frames)")
     print(format_summary(scenario, result))
+    for tap in taps:
+        if getattr(tap, "path", None) is not None:
+            print(f"rerun         {tap.path} ({tap.samples} samples at {tap.rate_hz:g} Hz)")
+        if getattr(tap, "stats", None) is not None:
+            st = tap.stats
+            print(
+                f"dronecan      node {tap.node_id} on {tap.bus_spec}: {st['sent_transfers']} transfers, "
+                f"{st['dropped']} dropped, {st['bus_errors']} bus errors"
+            )
     return EXIT_INTERRUPTED if result.interrupted else 0
+
+
+def _telemetry_taps(args: argparse.Namespace) -> list[Any]:
+    """The telemetry taps asked for on the command line (rerun, DroneCAN)."""
+    taps: list[Any] = []
+    if getattr(args, "rerun", None) or getattr(args, "rerun_live", None):
+        from bridges.rerun import RerunRecorder
+
+        taps.append(RerunRecorder(args.rerun, live=args.rerun_live, rate_hz=args.rerun_rate))
+    if getattr(args, "can", None):
+        from bridges.can import DroneCanNode
+
+        taps.append(DroneCanNode(args.can, node_id=args.can_node_id))
+    return taps
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from bridges.logs.plot import plot_log
+
+    try:
+        paths = plot_log(args.log, args.out)
+    except (OSError, KeyError, ValueError, RuntimeError) as exc:
+        print(f"sitl plot: {args.log}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for path in paths:
+        print(path)
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from bridges.rerun.viewer import ViewerError, open_recording
+
+    path = Path(args.recording)
+    try:
+        open_recording(path)
+    except ViewerError as exc:
+        print(f"sitl view: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0
+
+
+def _cmd_endurance(args: argparse.Namespace) -> int:
+    from sitl.endurance import check_requirements, format_report, run_endurance, write_json
+
+    overrides: dict[str, object] = {}
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    if args.duration is not None:
+        overrides["duration"] = args.duration
+    result = run_endurance(load_scenario(args.scenario, overrides))
+    print(format_report(result))
+    if args.json:
+        write_json(result, args.json)
+    unmet = check_requirements(result, args.require_flight_time, args.require_landing_soc)
+    if unmet:
+        print(f"sitl endurance: requirement not met: {unmet}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _cmd_scenarios(_args: argparse.Namespace) -> int:
@@ -108,9 +220,52 @@ def build_parser() -> argparse.ArgumentParser:
     pace.add_argument("--speedup", type=float, metavar="N", help="pace the simulation at N x real time")
     run.add_argument("--log", metavar="PATH", help="columnar log (.csv, or .parquet with pyarrow)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--autopilot",
+        choices=("embedded", "px4"),
+        default="embedded",
+        help="who flies: the embedded autopilot (default) or PX4 SITL over TCP 4560+N (lockstep)",
+    )
+    add_px4_arguments(run)
+    tel = run.add_argument_group("telemetry")
+    tel.add_argument("--rerun", metavar="PATH.rrd", help="write a rerun recording of the run")
+    tel.add_argument(
+        "--rerun-live",
+        nargs="?",
+        const="spawn",
+        metavar="URL",
+        help="stream to a rerun viewer: spawn one (needs a display), or connect to URL "
+        "(rerun+http://HOST:9876/proxy)",
+    )
+    tel.add_argument("--rerun-rate", type=float, default=50.0, metavar="HZ", help="rerun sample rate (50)")
+    tel.add_argument("--tlog", metavar="PATH", help="MAVLink telemetry log of every frame in and out")
+    tel.add_argument(
+        "--can", metavar="BUS", help="DroneCAN output: virtual, virtual:NAME or socketcan:IFACE (e.g. vcan0)"
+    )
+    tel.add_argument("--can-node-id", type=int, default=10, metavar="N", help="DroneCAN node id (10)")
     run.set_defaults(func=_cmd_run)
+    from bridges.mavlink import cli_serve  # noqa: PLC0415  (issue 4: MAVLink options and `sitl fly`)
+
+    cli_serve.add_run_arguments(run)
+    cli_serve.add_fly_command(sub)
+    plot = sub.add_parser("plot", help="draw the standard figures (PNG) of a columnar log")
+    plot.add_argument("log", metavar="LOG", help="a --log file (.csv or .parquet)")
+    plot.add_argument("--out", metavar="DIR", help="output folder (default: <LOG stem>_plots)")
+    plot.set_defaults(func=_cmd_plot)
+    view = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer")
+    view.add_argument("recording", metavar="PATH.rrd")
+    view.set_defaults(func=_cmd_view)
+    endu = sub.add_parser("endurance", help="fly until the battery failsafe lands the vehicle; report")
+    endu.add_argument("scenario", nargs="?", default="endurance", help="scenario (default: endurance)")
+    endu.add_argument("--seed", type=int, help="override scenario.seed")
+    endu.add_argument("--duration", type=float, help="cap on the simulated time [s]")
+    endu.add_argument("--json", metavar="PATH", help="write the report as JSON")
+    endu.add_argument("--require-flight-time", type=float, metavar="MIN", help="exit 1 if shorter [min]")
+    endu.add_argument("--require-landing-soc", type=float, metavar="PCT", help="exit 1 if SoC lower [%%]")
+    endu.set_defaults(func=_cmd_endurance)
     lst = sub.add_parser("scenarios", help="list the bundled scenarios")
     lst.set_defaults(func=_cmd_scenarios)
+    add_study_parser(sub)  # `sitl study paper` (its runs are imported when it runs)
     return parser
 
 

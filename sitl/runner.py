@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
-from bridges.logs.columnar import ColumnarLog, row_from_truth
+from bridges.logs.columnar import AUTOPILOT_COLUMNS, ColumnarLog, FlightState, flight_values, row_from_truth
 from sitl.clock import Pacer, speed_factor
+from sitl.embedded import EmbeddedAutopilotBackend, autopilot_enabled
+from sitl.messages import HilActuatorControls
 from sitl.scenario import Scenario
 from sitl.scheduler import Scheduler
 from sitl.simulation import Simulation
@@ -42,6 +44,68 @@ class RunResult:
     def real_time_factor(self) -> float:
         """Simulated seconds per wall second."""
         return self.summary["sim_time_s"] / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+class Tap(Protocol):
+    """A telemetry tap (rerun recording, DroneCAN node, ...): a scheduler task at ``rate_hz``.
+
+    ``start`` is called once the simulation exists (open sinks and threads there), the tap is then
+    called with the simulation time at its rate, and ``close`` runs in the runner's ``finally``.
+    """
+
+    name: str
+    rate_hz: float
+
+    def start(self, sim: Simulation, flight_state: Callable[[], FlightState | None] | None) -> None: ...
+    def __call__(self, time_us: int) -> None: ...
+    def close(self) -> None: ...
+
+
+class Telemetry:
+    """Fan-out of events to the columnar log and every tap that has ``log_event``.
+
+    The flyer's integration calls ``telemetry.log_event(time_us, text, severity)`` for each event
+    (mode change, battery threshold, failsafe; severity is a MAV_SEVERITY, 6 = INFO).
+    """
+
+    def __init__(self, sinks: Sequence[Any]) -> None:
+        self.sinks = [s for s in sinks if s is not None and hasattr(s, "log_event")]
+
+    def log_event(self, time_us: int, text: str, severity: int = 6) -> None:
+        for sink in self.sinks:
+            sink.log_event(time_us, text, severity)
+
+
+class Backend(Protocol):
+    """Whoever flies the vehicle (embedded autopilot, PX4 over TCP): docs/ARCHITECTURE.md "Backends"."""
+
+    rate_hz: int  # on_tick rate [Hz]; must divide the physics rate
+
+    def start(self) -> None: ...  # open sockets here, never in __init__
+    def stop(self) -> None: ...  # close, flush
+    def reset(self) -> None: ...
+    def on_tick(self, time_us: int, sim: Simulation) -> None: ...
+    def actuator_command(self) -> HilActuatorControls | None: ...
+
+
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+
+
+def apply_actuator_command(sim: Simulation, cmd: HilActuatorControls) -> None:
+    """HIL_ACTUATOR_CONTROLS semantics: controls[0..3] in PX4 order (the airframe order), mode & 128 armed."""
+    sim.set_actuators(cmd.controls[:4], bool(cmd.mode & MAV_MODE_FLAG_SAFETY_ARMED))
+
+
+def backend_task(backend: Backend, sim: Simulation) -> Callable[[int], None]:
+    """The scheduler task of a backend: tick it, then apply its actuator command (if any yet)."""
+
+    def tick(time_us: int) -> None:
+        backend.on_tick(time_us, sim)
+        cmd = backend.actuator_command()
+        if cmd is not None:
+            apply_actuator_command(sim, cmd)
+
+    return tick
 
 
 class OpenLoopInput:
@@ -110,18 +174,30 @@ def run_scenario(
     speedup: float | None = None,
     progress: bool = True,
     extra_tasks: list[tuple[float, Callable[[int], None]]] | None = None,
+    taps: Sequence[Tap] | None = None,
+    flight_state: Callable[[], FlightState | None] | None = None,
+    backend: Backend | None = None,
 ) -> RunResult:
     """Fly ``scenario`` with its open-loop input for its duration; returns the summary.
 
     ``clock_mode``/``speedup`` override the scenario's [clock]; ``log_path`` overrides [log].path.
+    ``taps`` are telemetry taps (:class:`Tap`), closed in the ``finally``; ``flight_state`` reports
+    the flyer's armed/mode/set-point to the log (its :data:`AUTOPILOT_COLUMNS`) and the taps.
+    ``backend`` (a :class:`Backend`) flies the vehicle instead of the open-loop input: it is started
+    before the first tick, ticked at its ``rate_hz`` (it samples the sensors itself), its
+    :meth:`~Backend.actuator_command` is applied after every tick, and it is stopped in the ``finally``.
     """
     sim = Simulation(scenario)
+    if backend is None and autopilot_enabled(scenario):  # a non-empty [autopilot] table: embedded autopilot
+        backend = EmbeddedAutopilotBackend(sim)
     sched = Scheduler(sim)
     pacer = Pacer(speed_factor(clock_mode or scenario.clock.mode, speedup or scenario.clock.speedup))
     end_us = scenario.duration_us
     bar = Progress(end_us, enabled=progress)
     path = log_path if log_path is not None else scenario.log.path
-    log = ColumnarLog(path) if path else None
+    log = ColumnarLog(path, extra_columns=AUTOPILOT_COLUMNS if flight_state else ()) if path else None
+    taps = list(taps or [])
+    telemetry = Telemetry([log, *taps])  # noqa: F841  (the flyer's integration calls log_event)
 
     pl = scenario.payload
     if pl.mass_kg > 0.0:
@@ -131,19 +207,29 @@ def run_scenario(
     open_loop = OpenLoopInput(sim)
     if pl.mass_kg > 0.0 and pl.attach_s == 0.0:
         sim.set_payload(True)
-    open_loop.prime()
-    sched.every(INPUT_RATE_HZ, open_loop, "open-loop input")
+    if backend is None:
+        open_loop.prime()
+        sched.every(INPUT_RATE_HZ, open_loop, "open-loop input")
+    else:
+        sched.every(backend.rate_hz, backend_task(backend, sim), "backend")
     sched.every(WIND_RATE_HZ, lambda _t: sim.update_wind(1.0 / WIND_RATE_HZ), "wind")
-    sched.every(SENSOR_RATE_HZ, lambda _t: sim.sample_sensors(), "sensors")
+    if backend is None:  # a backend samples the sensors itself (once per tick: the flags are per sample)
+        sched.every(SENSOR_RATE_HZ, lambda _t: sim.sample_sensors(), "sensors")
     if log is not None:
 
         def write_row(_t: int) -> None:
             e = sim.energies()
-            log.write(row_from_truth(sim.truth(), sim.aux_throttle(), e["motor_input_j"], e["loads_j"]))
+            row = row_from_truth(sim.truth(), sim.aux_throttle(), e["motor_input_j"], e["loads_j"])
+            if flight_state is not None:
+                row.extend(flight_values(flight_state()))
+            log.write(row)
 
         sched.every(scenario.log.rate_hz, write_row, "log")
     for rate, fn in extra_tasks or []:
         sched.every(rate, fn)
+    for tap in taps:
+        tap.start(sim, flight_state)
+        sched.every(tap.rate_hz, tap, tap.name)
     if pacer.speed is not None:
         sched.every(PACER_RATE_HZ, pacer.wait, "pacer")
     sched.every(10, bar, "progress")
@@ -151,14 +237,23 @@ def run_scenario(
     interrupted = False
     t0 = time.perf_counter()
     try:
+        if backend is not None:
+            backend.start()
         sched.run_until(end_us)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         wall = time.perf_counter() - t0
         bar.close()
+        if backend is not None:
+            backend.stop()
         if log is not None:
             log.close()
+        for tap in taps:
+            try:
+                tap.close()
+            except Exception as exc:  # one broken sink must not hide the others or the summary
+                print(f"sitl: closing {tap.name}: {exc}", file=sys.stderr)
     return RunResult(
         summary=sim.summary(),
         wall_s=wall,

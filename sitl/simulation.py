@@ -123,15 +123,36 @@ class Simulation:
         self.p[P_WIND : P_WIND + 3] = scenario.wind.velocity_ned_m_s
         self.payload_attached = False
         self.armed = False
+        # failure injection (MAV_CMD_INJECT_FAILURE from bridges/mavlink): a failed motor gets 0 command
+        self.motor_failed = [False] * N_ROTORS
 
     # --- inputs ---------------------------------------------------------------------------------
     def set_actuators(self, controls: Any, armed: bool) -> None:
         """Motor commands 0..1 in PX4 order (index 0 front-right ...) and the arming state."""
         for k in range(N_ROTORS):
-            c = float(controls[k])
+            c = 0.0 if self.motor_failed[k] else float(controls[k])
             self.aux[A_THROTTLE + k] = 0.0 if not c > 0.0 else (1.0 if c > 1.0 else c)
         self.armed = bool(armed)
         self.p[P_ARMED] = 1.0 if armed else 0.0
+
+    def set_motor_failed(self, index: int, failed: bool) -> None:
+        """Failure injection: motor ``index`` (PX4 order) gets a 0 command from the next set_actuators on."""
+        self.motor_failed[index] = bool(failed)
+        if failed:
+            self.aux[A_THROTTLE + index] = 0.0
+
+    def inject_battery_empty(self, soc: float = 0.03) -> None:
+        """Failure injection: the pack is suddenly at state of charge ``soc`` [-] (default 3 %).
+
+        The charge drawn is set so that the pack's SoC is ``soc`` (its OCV and sag follow); the battery
+        monitor's coulomb counter is moved to the same point, so the reported remaining % agrees.
+        Below the knee of the OCV curve the pack's protection may then cut off under load: an empty
+        battery, not a warning.
+        """
+        cap = float(self.p[P_BAT_CAP])
+        self.x[X_CHARGE] = (float(self.p[P_BAT_SOC0]) - soc) * cap
+        if hasattr(self.sensors, "_bat_consumed_c"):
+            self.sensors._bat_consumed_c = (1.0 - soc) * cap
 
     def aux_throttle(self) -> np.ndarray:
         """The motor commands [0..1] in force, PX4 order (a copy)."""
@@ -261,7 +282,7 @@ class Simulation:
             else float(self.aux[A_VBUS]),
             "final_soc": self.soc,
             "max_altitude_m": float(self.aux[A_ALT_MAX]),
-            "final_altitude_m": float(-self.x[X_POS + 2]),
+            "final_altitude_m": float(-self.x[X_POS + 2]) + 0.0,  # + 0.0: no "-0.00" on the ground
             "impact_speed_m_s": float(self.aux[A_IMPACT]) if self.aux[A_IMPACT_N] > 0 else None,
             "touchdowns": int(self.aux[A_IMPACT_N]),
             "battery_cut_off": bool(self.aux[A_CUT] > 0.5),

@@ -1,0 +1,219 @@
+"""Lockstep round trips per second of the PX4 bridge against a minimal PX4 stand-in on loopback.
+
+The bridge (``bridges.px4.Px4Backend`` on the runner's scheduler, exactly as ``sitl run --autopilot
+px4`` runs it: 1 kHz physics, 250 Hz HIL_SENSOR, HIL_GPS 10 Hz, HIL_STATE_QUATERNION at 200 Hz as
+requested, BATTERY_STATUS 10 Hz to a UDP sink) runs in this process; the stand-in
+(``bridges.px4.standin.Px4StandIn``: pymavlink parsing, one HIL_ACTUATOR_CONTROLS per HIL_SENSOR) runs
+in a child process, so the two do not share an interpreter lock. One round trip = one HIL_SENSOR out,
+its answer in, 4 physics steps.
+
+Then the per-round-trip cost of the bridge's own work is taken apart in-process (no socket).
+
+    python bench/px4_lockstep.py [--sim-seconds 20] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.machine import machine_line  # noqa: E402
+
+
+def standin_main(port: int, kind: str) -> None:
+    from bridges.px4.standin import MODE_ARMED, Px4StandIn
+
+    if kind == "pymavlink":
+        Px4StandIn("127.0.0.1", port, controls=lambda _t: ([0.3] * 4 + [0.0] * 12, MODE_ARMED)).run()
+    else:
+        raw_standin(port)
+
+
+def raw_standin(port: int) -> None:
+    """A near-zero-cost PX4 stand-in (to find the bridge's own ceiling): it frames with the bridge's
+    splitter, reads HIL_SENSOR time_usec with struct, and answers a struct-packed, CRC'd
+    HIL_ACTUATOR_CONTROLS (same bytes pymavlink would produce)."""
+    import struct
+
+    from bridges.px4.frames import FrameSplitter, crc16
+    from bridges.px4.standin import MODE_ARMED, connect
+
+    sock = connect("127.0.0.1", port)
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    link = mavlink2.MAVLink(None, 1, 1)
+    hello = mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(link)
+    hello += mavlink2.MAVLink_command_long_message(0, 0, 511, 0, 115, 5000, 0, 0, 0, 0, 0).pack(link)
+    sock.sendall(hello)  # as PX4 does: HEARTBEAT, then HIL_STATE_QUATERNION at 200 Hz please
+    sp = FrameSplitter()
+    body = struct.Struct("<QQ16fB")
+    controls = [0.3] * 4 + [0.0] * 12
+    seq = 0
+    while True:
+        data = sock.recv(65536)
+        if not data:
+            return
+        sp.feed(data)
+        out = b""
+        while (f := sp.next_frame()) is not None:
+            if f.msgid != 107:
+                continue
+            t = struct.unpack_from("<Q", f.payload.ljust(8, b"\0"))[0]
+            payload = body.pack(t, 1, *controls, MODE_ARMED)
+            frame = bytes((0xFD, len(payload), 0, 0, seq & 0xFF, 1, 1, 93, 0, 0)) + payload
+            crc = crc16(frame[1:], 47)  # HIL_ACTUATOR_CONTROLS CRC_EXTRA
+            out += frame + bytes((crc & 0xFF, crc >> 8))
+            seq += 1
+        if out:
+            sock.sendall(out)
+
+
+def ground_scenario(sim_seconds: float):
+    from sitl.scenario import load_scenario
+
+    return load_scenario(
+        "hover",
+        {"duration": sim_seconds, "initial.position_ned_m": [0.0, 0.0, 0.0], "initial.on_ground": True},
+    )
+
+
+def one_run(sim_seconds: float, kind: str = "pymavlink") -> dict:
+    """A lockstep run against a fresh stand-in process; round trips/s over the lockstep phase."""
+    from bridges.px4 import Px4Backend, Px4Config
+    from sitl.runner import backend_task
+    from sitl.scheduler import Scheduler
+    from sitl.simulation import Simulation
+
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+    backend = Px4Backend(Px4Config(port=0, battery_port=sink.getsockname()[1]), log=lambda _s: None)
+    sim = Simulation(ground_scenario(sim_seconds))
+    sched = Scheduler(sim)
+    sched.every(backend.rate_hz, backend_task(backend, sim), "px4")
+    backend.start()
+    child = subprocess.Popen([sys.executable, __file__, "--standin", str(backend.address[1]), "--kind", kind])
+    try:
+        # the handshake and the (real-time paced) free-run tick, then time the lockstep phase only
+        sched.run_until(sim.physics_dt_us * 8)
+        n0 = backend.stats.lockstep_steps
+        t0 = time.perf_counter()
+        sched.run_until(round(sim_seconds * 1e6))
+        wall = time.perf_counter() - t0
+        n = backend.stats.lockstep_steps - n0
+    finally:
+        backend.stop()
+        child.wait(10)
+        sink.close()
+    return {"round_trips": n, "wall_s": wall, "rate": n / wall, "stats": backend.stats}
+
+
+def cost_breakdown(n: int = 20000) -> list[tuple[str, float]]:
+    """Per-round-trip cost [µs] of each piece of the bridge's work, measured in-process."""
+    from bridges.mavlink.codec import actuator_controls_from_payload, encode, new_link
+    from bridges.px4.frames import FrameSplitter
+    from sitl.messages import HilActuatorControls, build_hil_sensor
+    from sitl.runner import apply_actuator_command
+    from sitl.simulation import Simulation
+
+    sim = Simulation(ground_scenario(1000.0))
+    sim.set_actuators([0.3] * 4, True)
+    sample = sim.sample_sensors()
+    link = new_link(1, 200)
+    rec = build_hil_sensor(sample)
+    act = encode(new_link(1, 1), HilActuatorControls(0, [0.3] * 4 + [0.0] * 12, 129, 1))
+    parser = new_link(255, 0)
+    sp = FrameSplitter()
+    cmd = actuator_controls_from_payload(act[10:-2])
+
+    def split_decode() -> None:
+        sp.feed(act)
+        actuator_controls_from_payload(sp.next_frame().payload)
+
+    items = [
+        ("physics: sim.step(4) (4 x 1 kHz)", lambda: sim.step(4)),
+        ("sim.sample_sensors()", sim.sample_sensors),
+        ("build_hil_sensor(sample)", lambda: build_hil_sensor(sample)),
+        ("pymavlink pack HIL_SENSOR (codec.encode)", lambda: encode(link, rec)),
+        ("split + decode HIL_ACTUATOR_CONTROLS (bridge)", split_decode),
+        ("  for comparison: pymavlink parse_buffer", lambda: parser.parse_buffer(act)),
+        ("apply_actuator_command -> set_actuators", lambda: apply_actuator_command(sim, cmd)),
+    ]
+    out = []
+    for name, fn in items:
+        fn()
+        best = float("inf")
+        for _ in range(3):
+            t = time.perf_counter()
+            for _ in range(n):
+                fn()
+            best = min(best, (time.perf_counter() - t) / n * 1e6)
+        out.append((name, best))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sim-seconds", type=float, default=20.0, help="simulated seconds per run (20)")
+    ap.add_argument("--repeats", type=int, default=5, help="runs (5); best and median are reported")
+    ap.add_argument("--standin", type=int, metavar="PORT", help=argparse.SUPPRESS)
+    ap.add_argument("--kind", default="pymavlink", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.standin is not None:
+        standin_main(args.standin, args.kind)
+        return 0
+    print(machine_line())
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (the 2 cores are shared)")
+    one_run(0.2)  # warm-up: kernel cache, imports
+    for kind, label in (
+        ("pymavlink", "pymavlink stand-in (parses every frame, packs each answer with pymavlink)"),
+        ("raw", "raw stand-in (struct + CRC, no pymavlink): the bridge's own ceiling"),
+    ):
+        report(kind, label, args)
+    print("bridge work per round trip (in-process, best of 3 x 20,000):")
+    total = 0.0
+    for name, us in cost_breakdown():
+        print(f"  {name:<48} {us:6.2f} us")
+        if not name.startswith("  "):
+            total += us
+    print(f"  {'sum (excluding the comparison line)':<48} {total:6.2f} us")
+    return 0
+
+
+def report(kind: str, label: str, args: argparse.Namespace) -> None:
+    runs = [one_run(args.sim_seconds, kind) for _ in range(args.repeats)]
+    rates = [r["rate"] for r in runs]
+    best = max(rates)
+    med = statistics.median(rates)
+    st = runs[-1]["stats"]
+    print(f"{label}:")
+    print(
+        f"  {args.sim_seconds:g} s sim per run ({runs[-1]['round_trips']} lockstep round trips), "
+        f"{args.repeats} runs, stand-in in a child process"
+    )
+    print("  round trips/s per run: " + ", ".join(f"{r:,.0f}" for r in rates))
+    print(f"  best {best:,.0f} /s ({1e6 / best:.0f} us each), median {med:,.0f} /s ({1e6 / med:.0f} us each)")
+    verdict = {True: "met", False: "NOT met"}
+    print(
+        f"  real-time factor at the median: {med * 0.004:.1f}x  (target >= 5,000 /s: "
+        f"best {verdict[best >= 5000]}, median {verdict[med >= 5000]})"
+    )
+    fr = st.frames
+    print(
+        f"  last run: {st.hil_sensor_sent} HIL_SENSOR, {st.hil_gps_sent} HIL_GPS, "
+        f"{st.hil_state_quaternion_sent} HIL_STATE_QUATERNION, {st.battery_status_sent} BATTERY_STATUS out; "
+        f"{st.actuators_received} HIL_ACTUATOR_CONTROLS in; dropped: {fr.garbage_bytes} bytes, "
+        f"{fr.bad_crc} bad CRC, {fr.unknown_id} unknown"
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,223 @@
+"""MAV_CMD handlers for COMMAND_LONG and COMMAND_INT: one small function per command, in ``COMMANDS``.
+
+Each handler takes the endpoint context and a :class:`Command` (params already normalised: NaN
+means "not given", lat/lon in degrees, altitude in metres AMSL) and returns ``(MAV_RESULT, reason)``.
+The endpoint sends the COMMAND_ACK (from its own ids, ``target_*`` = the sender) and, when the
+result is not ACCEPTED and a reason is given, a STATUSTEXT with it. Commands not in the table are
+answered UNSUPPORTED.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+FORCE_MAGIC = (21196.0, 2989.0)  # MAVSDK/PX4 force arm/disarm; MAVProxy "arm throttle force"
+INT32_MAX = 2147483647
+
+Result = tuple[int, str]
+
+
+@dataclass
+class Command:
+    command: int
+    p1: float
+    p2: float
+    p3: float
+    p4: float
+    lat_deg: float  # NaN when not given
+    lon_deg: float
+    alt_m: float  # AMSL [m]; NaN when not given
+    raw_z: float  # p7 / z as sent
+    frame: int  # COMMAND_INT frame; -1 for COMMAND_LONG
+    sysid: int
+    compid: int
+
+
+def _nan(v: float) -> bool:
+    return not math.isfinite(v)
+
+
+def from_command_long(msg: Any) -> Command:
+    lat, lon = float(msg.param5), float(msg.param6)
+    if lat == 0.0 and lon == 0.0:
+        lat = lon = math.nan
+    return Command(
+        int(msg.command), float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4),
+        lat, lon, float(msg.param7), float(msg.param7), -1, msg.get_srcSystem(), msg.get_srcComponent(),
+    )  # fmt: skip
+
+
+def from_command_int(msg: Any, home_alt_m: float) -> Command:
+    x, y = int(msg.x), int(msg.y)
+    unset = (x == 0 and y == 0) or x == INT32_MAX or y == INT32_MAX
+    lat, lon = (math.nan, math.nan) if unset else (x * 1e-7, y * 1e-7)
+    z = float(msg.z)
+    frame = int(msg.frame)
+    alt = z + home_alt_m if frame in (3, 6) and math.isfinite(z) else z
+    return Command(
+        int(msg.command), float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4),
+        lat, lon, alt, z, frame, msg.get_srcSystem(), msg.get_srcComponent(),
+    )  # fmt: skip
+
+
+def _res(r: Any) -> Result:
+    """A CommandResult (or a bare MAV_RESULT, or None = accepted) as (result, reason)."""
+    if r is None:
+        return ACCEPTED, ""
+    if isinstance(r, int):
+        return r, ""
+    return int(r.result), str(getattr(r, "reason", "") or "")
+
+
+def arm_disarm(ctx: Any, c: Command) -> Result:
+    force = any(abs(c.p2 - m) < 0.5 for m in FORCE_MAGIC)
+    if _nan(c.p1) or c.p1 not in (0.0, 1.0):
+        return DENIED, f"arm/disarm: param1 must be 0 or 1, got {c.p1}"
+    if c.p1 == 1.0:
+        return _res(ctx.ap.arm(force=force))
+    return _res(ctx.ap.disarm(force=force))
+
+
+def nav_takeoff(ctx: Any, c: Command) -> Result:
+    """p7 NaN -> MIS_TAKEOFF_ALT. Finite p7: AMSL when above home (QGC, PX4), else relative (MAVProxy)."""
+    alt = None
+    if math.isfinite(c.raw_z):
+        if c.frame in (3, 6):
+            alt = c.raw_z
+        else:
+            home_alt = ctx.home_alt_m()
+            alt = c.raw_z - home_alt if math.isfinite(home_alt) and c.raw_z > home_alt else c.raw_z
+        if alt <= 0.0:
+            return DENIED, f"takeoff altitude {alt:.1f} m above home refused: must be > 0"
+    return _res(ctx.ap.takeoff(alt))
+
+
+def nav_land(ctx: Any, c: Command) -> Result:
+    return _res(ctx.ap.land())
+
+
+def nav_return_to_launch(ctx: Any, c: Command) -> Result:
+    return _res(ctx.ap.return_to_launch())
+
+
+def do_set_mode(ctx: Any, c: Command) -> Result:
+    if _nan(c.p1) or _nan(c.p2):
+        return DENIED, "set mode: param1 (base mode) and param2 (main mode) are required"
+    if not int(c.p1) & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        return UNSUPPORTED, "set mode: only PX4 custom modes (base mode bit 1) are supported"
+    sub = 0 if _nan(c.p3) else int(c.p3)
+    return _res(ctx.ap.set_mode(int(c.p2), sub))
+
+
+def do_reposition(ctx: Any, c: Command) -> Result:
+    if math.isfinite(c.p1) and c.p1 > 0.0:
+        r = _res(ctx.ap.change_speed(c.p1))
+        if r[0] != ACCEPTED:
+            return r
+    yaw = c.p4 if math.isfinite(c.p4) else None  # rad (MAVSDK goto_location)
+    lat, lon, alt = ctx.fill_position(c.lat_deg, c.lon_deg, c.alt_m)
+    return _res(ctx.ap.reposition(lat, lon, alt, yaw))
+
+
+def do_change_speed(ctx: Any, c: Command) -> Result:
+    if _nan(c.p2) or c.p2 < 0.0:
+        return ACCEPTED, ""  # -1 / NaN = no change (common.xml)
+    return _res(ctx.ap.change_speed(c.p2))
+
+
+def do_orbit(ctx: Any, c: Command) -> Result:
+    radius = c.p1 if math.isfinite(c.p1) else 10.0
+    velocity = c.p2 if math.isfinite(c.p2) else 2.0
+    lat, lon, alt = ctx.fill_position(c.lat_deg, c.lon_deg, c.alt_m)
+    return _res(ctx.ap.orbit(radius, velocity, lat, lon, alt))
+
+
+def mission_start(ctx: Any, c: Command) -> Result:
+    first = int(c.p1) if math.isfinite(c.p1) and c.p1 >= 0 else 0
+    return _res(ctx.ap.start_mission(first))
+
+
+def do_set_mission_current(ctx: Any, c: Command) -> Result:
+    if _nan(c.p1) or c.p1 < 0:
+        return DENIED, "set mission current: param1 must be a sequence number"
+    r = _res(ctx.ap.set_mission_current(int(c.p1)))
+    ctx.send_now("MISSION_CURRENT")
+    return r
+
+
+def do_set_home(ctx: Any, c: Command) -> Result:
+    if c.p1 == 1.0:
+        e = ctx.estimate()
+        lat, lon, alt = e.lat_deg, e.lon_deg, e.alt_amsl_m
+    else:
+        lat, lon, alt = c.lat_deg, c.lon_deg, c.alt_m
+    if _nan(lat) or _nan(lon) or _nan(alt):
+        return DENIED, "set home: no position given and no position estimate"
+    r = _res(ctx.ap.set_home(lat, lon, alt))
+    if r[0] == ACCEPTED:
+        ctx.send_after_ack("HOME_POSITION")
+    return r
+
+
+def get_home_position(ctx: Any, c: Command) -> Result:
+    if ctx.home() is None:
+        return TEMPORARILY_REJECTED, "no home position yet"
+    ctx.send_after_ack("HOME_POSITION")
+    return ACCEPTED, ""
+
+
+def request_message(ctx: Any, c: Command) -> Result:
+    if _nan(c.p1):
+        return DENIED, ""
+    return ctx.request_message(int(c.p1))
+
+
+def request_autopilot_capabilities(ctx: Any, c: Command) -> Result:
+    return ctx.request_message(mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+
+
+def set_message_interval(ctx: Any, c: Command) -> Result:
+    if _nan(c.p1) or _nan(c.p2):
+        return DENIED, ""
+    return ctx.set_message_interval(int(c.p1), c.p2)
+
+
+def get_message_interval(ctx: Any, c: Command) -> Result:
+    if _nan(c.p1):
+        return DENIED, ""
+    return ctx.get_message_interval(int(c.p1))
+
+
+def inject_failure(ctx: Any, c: Command) -> Result:
+    """p1 FAILURE_UNIT, p2 FAILURE_TYPE, p3 instance (0 = all). Motor OFF/OK, battery OFF (empty)/OK."""
+    unit = int(c.p1) if math.isfinite(c.p1) else -1
+    ftype = int(c.p2) if math.isfinite(c.p2) else -1
+    instance = int(c.p3) if math.isfinite(c.p3) else 0
+    return ctx.inject_failure(unit, ftype, instance)
+
+
+COMMANDS: dict[int, Callable[[Any, Command], Result]] = {
+    mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: arm_disarm,
+    mavlink2.MAV_CMD_NAV_TAKEOFF: nav_takeoff,
+    mavlink2.MAV_CMD_NAV_LAND: nav_land,
+    mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH: nav_return_to_launch,
+    mavlink2.MAV_CMD_DO_SET_MODE: do_set_mode,
+    mavlink2.MAV_CMD_DO_REPOSITION: do_reposition,
+    mavlink2.MAV_CMD_DO_CHANGE_SPEED: do_change_speed,
+    mavlink2.MAV_CMD_DO_ORBIT: do_orbit,
+    mavlink2.MAV_CMD_MISSION_START: mission_start,
+    mavlink2.MAV_CMD_DO_SET_MISSION_CURRENT: do_set_mission_current,
+    mavlink2.MAV_CMD_DO_SET_HOME: do_set_home,
+    mavlink2.MAV_CMD_GET_HOME_POSITION: get_home_position,
+    mavlink2.MAV_CMD_REQUEST_MESSAGE: request_message,
+    mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: request_autopilot_capabilities,
+    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: set_message_interval,
+    mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL: get_message_interval,
+    mavlink2.MAV_CMD_INJECT_FAILURE: inject_failure,
+}

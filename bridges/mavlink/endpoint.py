@@ -1,0 +1,581 @@
+"""The vehicle's MAVLink endpoint for MAVSDK, QGroundControl and MAVProxy (issue 4).
+
+Identity: sysid 1 (configurable), compid 1 (MAV_COMP_ID_AUTOPILOT1), MAV_TYPE_QUADROTOR,
+MAV_AUTOPILOT_PX4, MAVLink 2 only. Two threads:
+
+- the **I/O thread** (started in :meth:`start`) reads every link, parses MAVLink per peer (bad
+  frames, garbage and truncated datagrams are counted in :attr:`stats` and dropped), queues the
+  good messages, and sends HEARTBEAT at 1 Hz of *wall* time from a snapshot of the autopilot's
+  state, so a slow or stalled simulation never makes a client time out (pitfall E.2);
+- the **simulation thread** calls :meth:`on_tick` (a scheduler task): it dispatches the queued
+  messages through ``handlers.HANDLERS`` / ``commands.COMMANDS`` into the autopilot's command API,
+  answers (COMMAND_ACK from 1/1 with ``target_*`` = the sender, within the same tick), and sends the
+  telemetry streams that are due. Stream rates are in simulation time, stamps are simulation
+  time; at a speed-up of N the streams arrive N times as often in wall time.
+
+Replies (ACK, PARAM_VALUE, mission protocol) go to the peer that asked; streams, HEARTBEAT and
+STATUSTEXT go to every peer of every link. A mode or arming change is followed at once by an extra
+HEARTBEAT (MAVSDK's offboard start and QGC's mode display see it without waiting for the 1 Hz one).
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import select
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+from typing import Any
+
+from bridges.mavlink import codec, commands, handlers, streams
+from bridges.mavlink.links import DEFAULT_URLS, Link, make_link
+from bridges.mavlink.mission_protocol import MissionServer
+from bridges.mavlink.params import ParamServer
+
+HEARTBEAT_PERIOD_S = 1.0  # [s] wall time
+ON_TICK_RATE_HZ = 50  # [Hz] sim time: dispatch + streams (the maximum stream rate)
+MAX_MESSAGES_PER_TICK = 500
+EARTH_RADIUS_M = 6_378_137.0
+FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0 release (quadsitl)
+FAILURE_UNIT_SYSTEM_BATTERY = 100
+FAILURE_UNIT_SYSTEM_MOTOR = 101
+FAILURE_TYPE_OK = 0
+FAILURE_TYPE_OFF = 1
+_SENSORS = (
+    codec.SENSOR_GYRO
+    | codec.SENSOR_ACCEL
+    | codec.SENSOR_MAG
+    | codec.SENSOR_BARO
+    | codec.SENSOR_GPS
+    | codec.SENSOR_AHRS
+    | codec.SENSOR_MOTORS
+    | codec.SENSOR_BATTERY
+    | codec.SENSOR_PREARM
+)
+_RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where an inbound message came from (replies go back there)."""
+
+    link: Link
+    peer: Any
+    sysid: int
+    compid: int
+
+
+@dataclass
+class _StreamState:
+    module: Any
+    interval_us: int  # 0 = off
+    next_us: int = 0
+
+
+@dataclass
+class EndpointStats:
+    rx_messages: int = 0
+    rx_bad_frames: int = 0  # CRC errors, garbage between frames, unknown ids
+    rx_truncated: int = 0  # UDP datagrams that ended inside a frame
+    rx_ignored: int = 0  # addressed to another system/component, or our own echo
+    tx_messages: int = 0
+    heartbeats: int = 0
+    handler_errors: int = 0
+    counters: dict[str, int] = field(default_factory=dict)
+
+
+def _default_estimate() -> Any:
+    nan = math.nan
+    return SimpleNamespace(
+        valid=False, position_ned_m=(nan, nan, nan), velocity_ned_m_s=(0.0, 0.0, 0.0), lat_deg=nan,
+        lon_deg=nan, alt_amsl_m=nan, quaternion_wxyz=(1.0, 0.0, 0.0, 0.0), rates_frd_rad_s=(0.0, 0.0, 0.0),
+    )  # fmt: skip
+
+
+class MavlinkEndpoint:
+    """MAVLink endpoint of one vehicle over one or more links (see the module docstring).
+
+    ``autopilot`` implements the command API of docs/ARCHITECTURE.md; ``params`` is its parameter
+    store (default ``autopilot.params``); ``sim`` (optional) supplies the powertrain truth for
+    ESC_STATUS/VFR_HUD and the failure-injection hooks; ``make_mission_item(**fields)`` builds the
+    autopilot's MissionItem (default :class:`sitl.autopilot.types.MissionItem`).
+    """
+
+    def __init__(
+        self,
+        autopilot: Any,
+        params: Any = None,
+        sim: Any = None,
+        urls: Sequence[str] | None = None,
+        sysid: int = 1,
+        compid: int = 1,
+        stream_rates_hz: dict[str, float] | None = None,
+        make_mission_item: Callable[..., Any] | None = None,
+        supported_mission_commands: Sequence[int] | None = None,
+    ) -> None:
+        if not 1 <= sysid <= 250:
+            raise ValueError(f"sysid {sysid} must be 1..250 (245 and 255 are ground stations)")
+        self.ap = autopilot
+        self.sim = sim
+        self.sysid = sysid
+        self.compid = compid
+        self.urls = list(urls) if urls is not None else list(DEFAULT_URLS)
+        self.links: list[Link] = [make_link(u) for u in self.urls]
+        self.stats = EndpointStats()
+        store = params if params is not None else autopilot.params
+        self.param_server = ParamServer(store)
+        if make_mission_item is None or supported_mission_commands is None:
+            from sitl.autopilot import types as ap_types
+
+            make_mission_item = make_mission_item or ap_types.MissionItem
+            if supported_mission_commands is None:
+                supported_mission_commands = ap_types.MISSION_COMMANDS
+        self.missions = MissionServer(
+            self.reply, lambda text: self.statustext(4, text), make_mission_item, self._commit_mission,
+            lambda: list(self.ap.mission), tuple(supported_mission_commands),
+        )  # fmt: skip
+        rates = {m.NAME: float(m.DEFAULT_RATE_HZ) for m in streams.STREAMS}
+        for name, hz in (stream_rates_hz or {}).items():
+            if name not in rates:
+                raise ValueError(f"stream {name!r} is not one of {sorted(rates)}")
+            rates[name] = float(hz)
+        self._streams: dict[int, _StreamState] = {
+            m.MSG_ID: _StreamState(m, self._interval_of(rates[m.NAME])) for m in streams.STREAMS
+        }
+        self._default_interval = dict((k, s.interval_us) for k, s in self._streams.items())
+        self._tx = codec.new_link(sysid, compid)
+        self._tx_lock = threading.Lock()
+        self._rx_parsers: dict[tuple[int, Any], Any] = {}
+        self._inbox: collections.deque[tuple[Origin, Any]] = collections.deque()
+        self._after_ack: list[str] = []
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._hb = codec.heartbeat(False, 4, 1, 3)  # replaced by the autopilot's state each tick
+        self._hb_key: tuple[Any, ...] = ()
+        self._time_us = 0
+        self._tick = 0
+        self._unix0_us = 0
+        self._statustext_id = 0
+        self._hil_sensor: Any = None
+        self._hil_gps: Any = None
+        self._battery: Any = None
+        self._truth: Any = None
+        self.started = False
+
+    # --- Backend-style life cycle ------------------------------------------------------------
+    def start(self) -> None:
+        """Open the links and start the I/O + heartbeat thread."""
+        if self.started:
+            return
+        for link in self.links:
+            link.open()
+        self._unix0_us = int(time.time() * 1e6)
+        self._refresh_heartbeat()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._io_loop, name=f"mavlink-io-{self.sysid}", daemon=True)
+        self._thread.start()
+        self.started = True
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        for link in self.links:
+            link.close()
+        self.started = False
+
+    def reset(self) -> None:
+        self._inbox.clear()
+
+    def actuator_command(self) -> None:
+        return None  # the endpoint never flies the vehicle
+
+    def feed(self, hil_sensor: Any = None, hil_gps: Any = None, battery_status: Any = None) -> None:
+        """The latest records the autopilot received (HIGHRES_IMU, GPS_RAW_INT, BATTERY_STATUS)."""
+        if hil_sensor is not None:
+            self._hil_sensor = hil_sensor
+        if hil_gps is not None:
+            self._hil_gps = hil_gps
+        if battery_status is not None:
+            self._battery = battery_status
+
+    # --- wall clock --------------------------------------------------------------------------
+    @staticmethod
+    def wall() -> float:
+        return time.monotonic()
+
+    # --- I/O thread --------------------------------------------------------------------------
+    def _io_loop(self) -> None:
+        next_hb = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now >= next_hb:
+                self._send_heartbeat()
+                next_hb = next_hb + HEARTBEAT_PERIOD_S if now - next_hb < HEARTBEAT_PERIOD_S else now + 1.0
+            socks: dict[Any, Link] = {}
+            for link in self.links:
+                for s in link.sockets():
+                    socks[s] = link
+            timeout = max(0.0, min(0.05, next_hb - time.monotonic()))
+            if not socks:
+                self._stop.wait(timeout)
+                continue
+            try:
+                readable, _, _ = select.select(list(socks), [], [], timeout)
+            except (OSError, ValueError):  # a socket closed under us (TCP peer gone)
+                continue
+            for s in readable:
+                link = socks[s]
+                try:
+                    chunks = link.read(s)
+                except OSError:
+                    continue
+                for peer, data in chunks:
+                    self._parse(link, peer, data)
+
+    def _parse(self, link: Link, peer: Any, data: bytes) -> None:
+        key = (id(link), peer)
+        parser = self._rx_parsers.get(key)
+        if parser is None:
+            parser = self._rx_parsers[key] = codec.new_link(0, 0)
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001  (anything a hostile byte stream provokes: count, drop)
+            msgs = []
+            self.stats.rx_bad_frames += 1
+            self._rx_parsers.pop(key, None)
+            return
+        for m in msgs:
+            if m.get_type() in ("BAD_DATA", "UNKNOWN"):
+                self.stats.rx_bad_frames += 1
+                continue
+            src_sys, src_comp = m.get_srcSystem(), m.get_srcComponent()
+            if (src_sys, src_comp) == (self.sysid, self.compid):
+                self.stats.rx_ignored += 1
+                continue
+            self.stats.rx_messages += 1
+            self._inbox.append((Origin(link, peer, src_sys, src_comp), m))
+        if not link.stream_oriented and parser.buf_len() > 0:
+            self.stats.rx_truncated += 1  # a datagram holds whole frames: drop the rest
+            self._rx_parsers.pop(key, None)
+
+    # --- sending -----------------------------------------------------------------------------
+    def _pack(self, msg: Any) -> bytes:
+        with self._tx_lock:
+            return msg.pack(self._tx)
+
+    def broadcast(self, msg: Any) -> None:
+        data = self._pack(msg)
+        for link in self.links:
+            link.send(data)
+        self.stats.tx_messages += 1
+
+    def reply(self, origin: Origin, msg: Any) -> None:
+        origin.link.send(self._pack(msg), origin.peer)
+        self.stats.tx_messages += 1
+
+    def statustext(self, severity: int, text: str) -> None:
+        self._statustext_id = (self._statustext_id % 65535) + 1
+        for m in codec.statustext(severity, text, self._statustext_id):
+            self.broadcast(m)
+
+    def _send_heartbeat(self) -> None:
+        self.broadcast(self._hb)
+        self.stats.heartbeats += 1
+
+    def count(self, name: str) -> None:
+        self.stats.counters[name] = self.stats.counters.get(name, 0) + 1
+
+    # --- autopilot state ---------------------------------------------------------------------
+    def _refresh_heartbeat(self) -> bool:
+        """Rebuild the heartbeat from the autopilot's status; True when arming/mode/state changed."""
+        s = self.ap.status
+        key = (bool(s.armed), int(s.main_mode), int(s.sub_mode), int(s.system_status))
+        if key == self._hb_key:
+            return False
+        self._hb = codec.heartbeat(*key)  # one reference swap: the I/O thread reads it lock-free
+        self._hb_key = key
+        return True
+
+    def status_changed(self) -> None:
+        """After a command: send a HEARTBEAT at once when the arming state or mode changed."""
+        if self._refresh_heartbeat():
+            self._send_heartbeat()
+
+    def estimate(self) -> Any:
+        e = getattr(self.ap.status, "estimate", None)
+        if e is not None and getattr(e, "valid", False):
+            return e
+        return self._truth_estimate()
+
+    def _truth_estimate(self) -> Any:
+        t = self._truth
+        if t is None or self.sim is None or not hasattr(self.sim, "origin"):
+            return _default_estimate()
+        lat, lon, alt = self.sim.origin.ned_to_geodetic(t.position_ned_m)
+        return SimpleNamespace(
+            valid=True, position_ned_m=tuple(t.position_ned_m.tolist()),
+            velocity_ned_m_s=tuple(t.velocity_ned_m_s.tolist()), lat_deg=lat, lon_deg=lon, alt_amsl_m=alt,
+            quaternion_wxyz=tuple(t.quaternion_wxyz.tolist()),
+            rates_frd_rad_s=tuple(t.angular_velocity_frd_rad_s.tolist()),
+        )  # fmt: skip
+
+    def home(self) -> tuple[float, float, float] | None:
+        """The autopilot's home; before it has one, the estimator's origin (PX4 homes at the first fix)."""
+        home = self.ap.status.home
+        if home is None:
+            proj_fn = getattr(self.ap, "projection", None)
+            proj = proj_fn() if callable(proj_fn) else None
+            if proj is not None:
+                home = (float(proj.lat_deg), float(proj.lon_deg), float(proj.alt_m))
+        return home
+
+    def home_alt_m(self) -> float:
+        home = self.home()
+        return float(home[2]) if home is not None else math.nan
+
+    def yaw_rad(self) -> float:
+        w, x, y, z = self.estimate().quaternion_wxyz
+        return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+    def global_to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+        """NED of a position in the estimator's frame (flat-earth about home if it has none)."""
+        proj_fn = getattr(self.ap, "projection", None)
+        proj = proj_fn() if callable(proj_fn) else None
+        if proj is not None:
+            return tuple(float(v) for v in proj.to_ned(lat_deg, lon_deg, alt_m))  # type: ignore[return-value]
+        home = self.home()
+        if home is None:
+            return (math.nan, math.nan, math.nan)
+        lat0, lon0, alt0 = home
+        n = math.radians(lat_deg - lat0) * EARTH_RADIUS_M
+        e = math.radians(lon_deg - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
+        return n, e, alt0 - alt_m
+
+    def fill_position(self, lat: float, lon: float, alt: float) -> tuple[float, float, float]:
+        """NaN lat/lon/alt (not given) -> the current estimate's (MAVLink's "current position")."""
+        e = self.estimate()
+        if not (math.isfinite(lat) and math.isfinite(lon)):
+            lat, lon = e.lat_deg, e.lon_deg
+        if not math.isfinite(alt):
+            alt = e.alt_amsl_m
+        return lat, lon, alt
+
+    def _commit_mission(self, items: list[Any]) -> tuple[bool, str]:
+        try:
+            r = self.ap.set_mission(items)
+        except (ValueError, TypeError) as exc:
+            return False, str(exc)
+        result, reason = commands._res(r)
+        return result == commands.ACCEPTED, reason
+
+    # --- commands ----------------------------------------------------------------------------
+    def run_command(self, origin: Origin, cmd: commands.Command) -> None:
+        fn = commands.COMMANDS.get(cmd.command)
+        self._after_ack = []
+        if fn is None:
+            result, reason = commands.UNSUPPORTED, ""
+        else:
+            try:
+                result, reason = fn(self, cmd)
+            except Exception as exc:  # noqa: BLE001  (a refused command must never stop the vehicle)
+                self.stats.handler_errors += 1
+                result, reason = commands.FAILED, f"command {cmd.command} failed: {exc}"
+        self.reply(origin, codec.command_ack(cmd.command, result, origin.sysid, origin.compid))
+        if result != commands.ACCEPTED and reason:
+            self.statustext(4 if result != commands.FAILED else 3, reason)
+        for name in self._after_ack:
+            self.send_now(name, origin)
+        self._after_ack = []
+        self.status_changed()
+
+    def send_after_ack(self, name: str) -> None:
+        self._after_ack.append(name)
+
+    def send_now(self, name: str, origin: Origin | None = None) -> bool:
+        """Build and send one message of the stream ``name`` (to ``origin`` or to everyone)."""
+        for st in self._streams.values():
+            if st.module.NAME == name:
+                msg = st.module.build(self._topics())
+                if msg is None:
+                    return False
+                if origin is not None:
+                    self.reply(origin, msg)
+                else:
+                    self.broadcast(msg)
+                return True
+        return False
+
+    def request_message(self, msg_id: int) -> tuple[int, str]:
+        st = self._streams.get(msg_id)
+        if st is None or msg_id == 0:
+            return commands.UNSUPPORTED, ""
+        if st.module.build(self._topics()) is None:
+            return commands.TEMPORARILY_REJECTED, ""
+        self.send_after_ack(st.module.NAME)
+        return commands.ACCEPTED, ""
+
+    def _interval_of(self, rate_hz: float) -> int:
+        return 0 if rate_hz <= 0.0 else max(1, round(1e6 / rate_hz))
+
+    def set_message_interval(self, msg_id: int, interval_us: float) -> tuple[int, str]:
+        st = self._streams.get(msg_id)
+        if st is None:
+            return commands.UNSUPPORTED, ""
+        if msg_id == 0:
+            return commands.DENIED, "HEARTBEAT is fixed at 1 Hz"
+        if interval_us < 0:
+            st.interval_us = 0
+        elif interval_us == 0:
+            st.interval_us = self._default_interval[msg_id]
+        else:
+            st.interval_us = max(1, int(interval_us))
+        st.next_us = self._time_us
+        return commands.ACCEPTED, ""
+
+    def get_message_interval(self, msg_id: int) -> tuple[int, str]:
+        st = self._streams.get(msg_id)
+        interval = 0 if st is None else (st.interval_us if st.interval_us > 0 else -1)
+        if msg_id == 0:
+            interval = round(HEARTBEAT_PERIOD_S * 1e6)
+        self._after_ack_msgs = codec.message_interval(msg_id, interval)
+        self.broadcast(self._after_ack_msgs)
+        return commands.ACCEPTED, ""
+
+    def inject_failure(self, unit: int, ftype: int, instance: int) -> tuple[int, str]:
+        sim = self.sim
+        if unit == FAILURE_UNIT_SYSTEM_MOTOR and ftype in (FAILURE_TYPE_OK, FAILURE_TYPE_OFF):
+            if sim is None or not hasattr(sim, "set_motor_failed"):
+                return commands.UNSUPPORTED, "motor failure injection needs the simulation"
+            motors = range(4) if instance == 0 else [instance - 1]
+            if any(not 0 <= m < 4 for m in motors):
+                return commands.DENIED, f"motor {instance} does not exist (1..4, 0 = all)"
+            for m in motors:
+                sim.set_motor_failed(m, ftype == FAILURE_TYPE_OFF)
+            what = "all motors" if instance == 0 else f"motor {instance}"
+            self.statustext(
+                2 if ftype == FAILURE_TYPE_OFF else 6, f"failure injected: {what} {'off' if ftype else 'ok'}"
+            )
+            return commands.ACCEPTED, ""
+        if unit == FAILURE_UNIT_SYSTEM_BATTERY and ftype == FAILURE_TYPE_OFF:
+            if sim is None or not hasattr(sim, "inject_battery_empty"):
+                return commands.UNSUPPORTED, "battery failure injection needs the simulation"
+            sim.inject_battery_empty()
+            self.statustext(2, "failure injected: battery empty")
+            return commands.ACCEPTED, ""
+        if unit == FAILURE_UNIT_SYSTEM_BATTERY and ftype == FAILURE_TYPE_OK:
+            return commands.DENIED, "an emptied battery cannot be refilled in flight"
+        return commands.UNSUPPORTED, f"failure unit {unit} type {ftype} is not simulated"
+
+    # --- simulation tick ---------------------------------------------------------------------
+    def on_tick(self, time_us: int, sim: Any = None) -> None:
+        """Dispatch the queued messages, then send the streams that are due (simulation thread)."""
+        self._time_us = time_us
+        self._tick += 1
+        if sim is not None:
+            self.sim = sim
+        if self.sim is not None and hasattr(self.sim, "truth"):
+            self._truth = self.sim.truth()
+        n = 0
+        while self._inbox and n < MAX_MESSAGES_PER_TICK:
+            origin, msg = self._inbox.popleft()
+            n += 1
+            self._dispatch(origin, msg)
+        self.status_changed()
+        self.missions.poll(self.wall())
+        for severity, text in self.ap.pop_events():
+            self.statustext(severity, text)
+        for seq in self.ap.pop_mission_reached():
+            self.broadcast(codec.mission_item_reached(seq))
+        topics = None
+        for msg_id, st in self._streams.items():
+            if st.interval_us <= 0 or msg_id == 0 or time_us < st.next_us:
+                continue
+            st.next_us = max(st.next_us + st.interval_us, time_us)
+            if topics is None:
+                topics = self._topics()
+            try:
+                msg = st.module.build(topics)
+            except Exception:  # noqa: BLE001  (one broken stream must not stop the vehicle)
+                self.count(f"stream_error_{st.module.NAME}")
+                continue
+            if msg is not None:
+                self.broadcast(msg)
+
+    def _dispatch(self, origin: Origin, msg: Any) -> None:
+        name = msg.get_type()
+        fn = handlers.HANDLERS.get(name)
+        if fn is None:
+            return
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        if (ts not in (0, self.sysid)) or (name != "SET_MODE" and tc not in (0, self.compid)):
+            self.stats.rx_ignored += 1
+            return
+        try:
+            fn(self, origin, msg)
+        except Exception as exc:  # noqa: BLE001  (malformed content must never be fatal)
+            self.stats.handler_errors += 1
+            self.statustext(3, f"{name} not handled: {exc}")
+
+    # --- what the streams read ---------------------------------------------------------------
+    def _topics(self) -> Any:
+        s = self.ap.status
+        e = self.estimate()
+        t = self._truth
+        home = self.home()
+        pos = e.position_ned_m
+        rel_alt = -pos[2] if math.isfinite(pos[2]) else math.nan
+        home_ned = self.global_to_ned(*home) if home is not None else (0.0, 0.0, 0.0)
+        failed = list(getattr(self.sim, "motor_failed", [False] * 4)) if self.sim is not None else [False] * 4
+        health = _SENSORS
+        if not getattr(e, "valid", False):
+            health &= ~(codec.SENSOR_AHRS | codec.SENSOR_GPS)
+        if any(failed):
+            health &= ~codec.SENSOR_MOTORS
+        if getattr(s, "battery_warning", 0) >= 2 or (t is not None and t.battery_cut_off):
+            health &= ~codec.SENSOR_BATTERY
+        armable = getattr(s, "armable", None)
+        if armable is None:
+            armable = (
+                getattr(e, "valid", False)
+                and getattr(s, "gps_fix_type", 3) >= 3
+                and getattr(s, "battery_warning", 0) < 2
+                and not any(failed)
+                and home is not None
+            )
+        if not armable:
+            health &= ~codec.SENSOR_PREARM
+        airspeed = math.nan
+        if t is not None:
+            v = t.velocity_ned_m_s - t.wind_ned_m_s
+            airspeed = float((v @ v) ** 0.5)
+        return SimpleNamespace(
+            time_us=self._time_us,
+            tick=self._tick,
+            status=s,
+            home=home,
+            est=e,
+            truth=t,
+            rel_alt_m=rel_alt,
+            yaw_rad=self.yaw_rad(),
+            airspeed_m_s=airspeed,
+            throttle=float(getattr(s, "thrust_setpoint", 0.0)),
+            hil_gps=self._hil_gps,
+            hil_sensor=self._hil_sensor,
+            battery=self._battery,
+            home_ned_m=home_ned,
+            sensors_present=_SENSORS,
+            sensors_health=health,
+            load=0.2,
+            unix_us=self._unix0_us + self._time_us,
+            motor_rpm=[float(w) * _RAD_S_TO_RPM for w in t.motor_speed_rad_s] if t is not None else [0.0] * 4,
+            motor_failed=failed,
+            esc_temperature_c=math.nan,
+            sysid=self.sysid,
+            flight_sw_version=FLIGHT_SW_VERSION,
+        )

@@ -1,0 +1,171 @@
+"""Inbound MAVLink: one small function per message type, listed once in ``HANDLERS``.
+
+A handler is ``fn(ctx, origin, msg)``; ``ctx`` is the :class:`~bridges.mavlink.endpoint.MavlinkEndpoint`
+and ``origin`` says which link/peer/sysid/compid the message came from (replies go back there).
+Messages addressed to another system or component are dropped before dispatch. Messages with
+no handler (RC, PING, REQUEST_DATA_STREAM, the GCS heartbeat ...) are ignored.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+from bridges.mavlink import codec, commands
+
+# SET_POSITION_TARGET_* type_mask bits (POSITION_TARGET_TYPEMASK)
+_POS_IGNORE = 0x7
+_VEL_IGNORE = 0x38
+_YAW_IGNORE = 1024
+# SET_ATTITUDE_TARGET type_mask (ATTITUDE_TARGET_TYPEMASK)
+_ATT_RATES_IGNORE = 0x7
+_ATT_IGNORE = 128
+MAV_FRAME_LOCAL_NED = 1
+MAV_FRAME_BODY_NED = 8
+MAV_FRAME_BODY_OFFSET_NED = 9
+MAV_FRAME_LOCAL_OFFSET_NED = 7
+
+
+def on_command_long(ctx: Any, origin: Any, msg: Any) -> None:
+    ctx.run_command(origin, commands.from_command_long(msg))
+
+
+def on_command_int(ctx: Any, origin: Any, msg: Any) -> None:
+    ctx.run_command(origin, commands.from_command_int(msg, ctx.home_alt_m()))
+
+
+def on_set_mode(ctx: Any, origin: Any, msg: Any) -> None:
+    """SET_MODE (QGroundControl's mode change): PX4 custom_mode; no ACK (QGC expects none)."""
+    if not int(msg.base_mode) & codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        ctx.statustext(4, "SET_MODE without a PX4 custom mode refused")
+        return
+    main, sub = codec.px4_main_sub(int(msg.custom_mode))
+    result, reason = commands._res(ctx.ap.set_mode(main, sub))
+    if result != commands.ACCEPTED:
+        ctx.statustext(4, reason or f"mode {main}/{sub} refused")
+    ctx.status_changed()
+
+
+def on_param_request_list(ctx: Any, origin: Any, msg: Any) -> None:
+    for m in ctx.param_server.all_values():
+        ctx.reply(origin, m)
+
+
+def on_param_request_read(ctx: Any, origin: Any, msg: Any) -> None:
+    out, warning = ctx.param_server.read(msg)
+    for m in out:
+        ctx.reply(origin, m)
+    if warning:
+        ctx.statustext(4, warning)
+
+
+def on_param_set(ctx: Any, origin: Any, msg: Any) -> None:
+    out, warning = ctx.param_server.set(msg)
+    for m in out:
+        ctx.reply(origin, m)
+    if warning:
+        ctx.statustext(4, warning)
+
+
+def on_mission_count(ctx: Any, origin: Any, msg: Any) -> None:
+    ctx.missions.on_count(origin, msg, ctx.wall())
+
+
+def on_mission_item(ctx: Any, origin: Any, msg: Any) -> None:
+    ctx.missions.on_item(origin, msg, ctx.wall())
+
+
+def on_mission_request_list(ctx: Any, origin: Any, msg: Any) -> None:
+    ctx.missions.on_request_list(origin, msg)
+
+
+def on_mission_request(ctx: Any, origin: Any, msg: Any) -> None:
+    ctx.missions.on_request(origin, msg)
+
+
+def on_mission_clear_all(ctx: Any, origin: Any, msg: Any) -> None:
+    ctx.missions.on_clear_all(origin, msg)
+
+
+def on_mission_set_current(ctx: Any, origin: Any, msg: Any) -> None:
+    result, reason = commands._res(ctx.ap.set_mission_current(int(msg.seq)))
+    if result != commands.ACCEPTED:
+        ctx.statustext(4, reason or f"mission item {msg.seq} cannot be made current")
+    ctx.send_now("MISSION_CURRENT")  # MAVSDK resends until MISSION_CURRENT.seq matches
+
+
+def _yaw(msg: Any) -> float:
+    """The set-point yaw [rad], NaN = keep (yaw ignored by the type mask); yaw_rate is not supported."""
+    return math.nan if int(msg.type_mask) & _YAW_IGNORE or not math.isfinite(msg.yaw) else float(msg.yaw)
+
+
+def _offboard_ned(ctx: Any, mask: int, pos: tuple[float, float, float] | None, vel: Any, msg: Any) -> None:
+    if pos is not None and (mask & _POS_IGNORE) != _POS_IGNORE:
+        ctx.ap.offboard_position_ned(*pos, _yaw(msg))
+    elif (mask & _VEL_IGNORE) != _VEL_IGNORE:
+        ctx.ap.offboard_velocity_ned(*vel, _yaw(msg))
+    else:
+        ctx.count("offboard_ignored")  # acceleration/force set-points are not supported
+
+
+def on_set_position_target_local_ned(ctx: Any, origin: Any, msg: Any) -> None:
+    mask = int(msg.type_mask)
+    frame = int(msg.coordinate_frame)
+    pos = (float(msg.x), float(msg.y), float(msg.z))
+    vel = (float(msg.vx), float(msg.vy), float(msg.vz))
+    if frame in (MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED):
+        yaw = ctx.yaw_rad()  # body frames: x forward, y right, z down, rotated by the heading
+        c, s = math.cos(yaw), math.sin(yaw)
+        vel = (c * vel[0] - s * vel[1], s * vel[0] + c * vel[1], vel[2])
+        here = ctx.estimate().position_ned_m
+        if frame == MAV_FRAME_BODY_OFFSET_NED:
+            pos = (here[0] + c * pos[0] - s * pos[1], here[1] + s * pos[0] + c * pos[1], here[2] + pos[2])
+        else:
+            pos = None
+    elif frame == MAV_FRAME_LOCAL_OFFSET_NED:
+        here = ctx.estimate().position_ned_m
+        pos = (here[0] + pos[0], here[1] + pos[1], here[2] + pos[2])
+    elif frame != MAV_FRAME_LOCAL_NED:
+        ctx.count("offboard_ignored")
+        return
+    _offboard_ned(ctx, mask, pos, vel, msg)
+
+
+def on_set_position_target_global_int(ctx: Any, origin: Any, msg: Any) -> None:
+    mask = int(msg.type_mask)
+    frame = int(msg.coordinate_frame)
+    alt = float(msg.alt)
+    if frame in (3, 6, 10, 11):  # relative to home (terrain treated as relative: flat world)
+        alt += ctx.home_alt_m()
+    pos = ctx.global_to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7, alt)
+    _offboard_ned(ctx, mask, pos, (float(msg.vx), float(msg.vy), float(msg.vz)), msg)
+
+
+def on_set_attitude_target(ctx: Any, origin: Any, msg: Any) -> None:
+    mask = int(msg.type_mask)
+    if mask & _ATT_IGNORE:
+        ctx.count("offboard_ignored")  # body-rate-only set-points are not supported
+        return
+    ctx.ap.offboard_attitude(tuple(float(c) for c in msg.q), float(msg.thrust))
+
+
+HANDLERS: dict[str, Callable[[Any, Any, Any], None]] = {
+    "COMMAND_LONG": on_command_long,
+    "COMMAND_INT": on_command_int,
+    "SET_MODE": on_set_mode,
+    "PARAM_REQUEST_LIST": on_param_request_list,
+    "PARAM_REQUEST_READ": on_param_request_read,
+    "PARAM_SET": on_param_set,
+    "MISSION_COUNT": on_mission_count,
+    "MISSION_ITEM_INT": on_mission_item,
+    "MISSION_ITEM": on_mission_item,
+    "MISSION_REQUEST_LIST": on_mission_request_list,
+    "MISSION_REQUEST_INT": on_mission_request,
+    "MISSION_REQUEST": on_mission_request,
+    "MISSION_CLEAR_ALL": on_mission_clear_all,
+    "MISSION_SET_CURRENT": on_mission_set_current,
+    "SET_POSITION_TARGET_LOCAL_NED": on_set_position_target_local_ned,
+    "SET_POSITION_TARGET_GLOBAL_INT": on_set_position_target_global_int,
+    "SET_ATTITUDE_TARGET": on_set_attitude_target,
+}

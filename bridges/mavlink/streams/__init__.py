@@ -1,0 +1,53 @@
+"""Outbound telemetry streams: one module per message, listed once here (PX4 ``streams_list[]``).
+
+Each module exposes ``NAME`` (the MAVLink message name), ``MSG_ID``, ``DEFAULT_RATE_HZ`` (0 = only on
+request) and ``build(topics) -> message | None`` (None: nothing to send yet). Rates are in simulation
+time (the messages carry sim-time stamps); only HEARTBEAT runs on the wall clock, from the endpoint's
+I/O thread (``streams.heartbeat`` is its builder). Clients change rates with SET_MESSAGE_INTERVAL and
+ask for one message with REQUEST_MESSAGE.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from bridges.mavlink.streams import (
+    attitude,
+    attitude_quaternion,
+    autopilot_version,
+    battery_status,
+    esc_info,
+    esc_status,
+    extended_sys_state,
+    global_position_int,
+    gps_raw_int,
+    heartbeat,
+    highres_imu,
+    home_position,
+    local_position_ned,
+    mission_current,
+    sys_status,
+    system_time,
+    vfr_hud,
+)
+
+STREAMS: tuple[ModuleType, ...] = (
+    heartbeat,
+    sys_status,
+    extended_sys_state,
+    home_position,
+    global_position_int,
+    local_position_ned,
+    attitude,
+    attitude_quaternion,
+    gps_raw_int,
+    battery_status,
+    vfr_hud,
+    highres_imu,
+    mission_current,
+    system_time,
+    esc_status,
+    esc_info,
+    autopilot_version,
+)
+BY_ID: dict[int, ModuleType] = {m.MSG_ID: m for m in STREAMS}

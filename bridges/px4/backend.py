@@ -1,0 +1,490 @@
+"""PX4 SITL backend: the simulator side of PX4's ``simulator_mavlink`` interface, in lockstep.
+
+Protocol reference: ``../shared/reference/mavlink-protocol.md`` section C. The simulator is the TCP
+server on ``host:4560 + instance``; PX4 (``make px4_sitl none_iris``, or ``PX4_SIM_MODEL=none_iris
+bin/px4 -i N``) is the client.
+
+One :meth:`Px4Backend.on_tick` per HIL_SENSOR period (250 Hz: 4 ms, i.e. 4 physics steps at 1 kHz):
+
+1. read what PX4 sent (non-blocking): HEARTBEAT (answered), COMMAND_LONG SET_MESSAGE_INTERVAL for
+   HIL_STATE_QUATERNION (ACKed and honoured), HIL_ACTUATOR_CONTROLS (the command);
+2. sample the sensors once (``Simulation.sample_sensors``) and send HIL_SENSOR (``id`` 0, ``time_usec``
+   = sim time, ``fields_updated`` whole groups of the sensors with a new sample), HIL_GPS when the GPS
+   has a new fix, HIL_STATE_QUATERNION when PX4 asked for it and it is due, all in one TCP write,
+   built by :mod:`sitl.messages` (the same builders as the embedded autopilot) and packed by
+   :mod:`bridges.mavlink.codec`; BATTERY_STATUS of the simulated pack goes to PX4's ordinary MAVLink
+   UDP port as a separate component (compid 180) when the battery monitor has a new sample;
+3. **free-run** until PX4's first HIL_ACTUATOR_CONTROLS: the tick is paced to real time and does not
+   wait; then **lockstep**: the tick blocks until PX4's HIL_ACTUATOR_CONTROLS for this sensor time
+   has arrived (``time_usec`` ≥ the sensor time), so the physics (stepped by the scheduler after the
+   tick) never runs ahead of PX4. (Answers to sensors sent while free-running arrive late and are
+   applied but do not count. Should a PX4 answer with times that never reach the sensor time, the
+   backend falls back, after ``answer_grace_s``, to "the next actuator message answers", and logs
+   it.) Optional ``speed_factor`` pacing for watching in real time.
+
+The runner applies :meth:`actuator_command` after each tick: ``controls[0..3]`` in PX4 ``none_iris``
+order (0 front-right CCW, 1 rear-left CCW, 2 front-left CW, 3 rear-right CW), which is the order of
+the airframe files, so the mapping onto ``Simulation.set_actuators`` is the identity; ``mode & 128``
+is armed.
+
+**Disconnect and reconnect: the run resumes.** When PX4 goes away the simulation freezes (the tick
+blocks, so no physics step runs) and a line is logged; the backend waits for a new connection on
+the same port. A reconnecting PX4 is a fresh PX4 process: it gets the vehicle as it was (state,
+battery, sim time keep going monotonically), the motors are commanded off and disarmed from the
+disconnect on, and the free-run phase starts again until its first actuator message. A PX4 that
+connects after a :meth:`reset` is treated the same way.
+
+No HIL_SENSOR is sent at ``time_usec`` 0 (a zero timestamp means "never" inside PX4): the first one
+carries one sensor period.
+"""
+
+from __future__ import annotations
+
+import errno
+import select
+import socket
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from bridges.mavlink.codec import actuator_controls_from_payload, encode, new_link
+from bridges.px4.frames import FrameSplitter, SplitterStats
+from sitl.clock import Pacer
+from sitl.messages import (
+    HilActuatorControls,
+    build_battery_status,
+    build_hil_gps,
+    build_hil_sensor,
+    build_hil_state_quaternion,
+)
+
+SIM_TCP_BASE_PORT = 4560  # PX4 simulator_mavlink connects to 4560 + instance
+PX4_ONBOARD_UDP_BASE_PORT = 14580  # PX4's onboard MAVLink link listens on 14580 + instance
+PX4_BASE_SYSID = 1  # PX4 SITL instance i has MAV_SYS_ID 1 + i
+MAV_COMP_ID_BATTERY = 180
+SIM_COMPID = mavlink2.MAV_COMP_ID_IMU  # source component of our frames on the TCP link (PX4 ignores it)
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MSG_ID_HEARTBEAT = 0
+MSG_ID_COMMAND_LONG = 76
+MSG_ID_HIL_ACTUATOR_CONTROLS = 93
+MSG_ID_HIL_STATE_QUATERNION = 115
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+N_MOTORS = 4
+RECV_CHUNK = 65536
+
+# A tap sees every tick's sensor sample (CAN publisher, logs, ...): tap(time_us, sample, sim)
+Tap = Callable[[int, Any, Any], None]
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class Px4Config:
+    """Where PX4 is and how to talk to it. ``None`` ports and sysid follow the PX4 instance."""
+
+    instance: int = 0  # PX4's -i N
+    host: str = "127.0.0.1"  # TCP bind address
+    port: int | None = None  # None -> 4560 + instance
+    sensor_rate_hz: int = 250  # HIL_SENSOR rate = lockstep step (PX4 expects 250 Hz, IMU_INTEG_RATE)
+    speed_factor: float | None = None  # lockstep pacing (sim s per wall s); None = as fast as PX4 answers
+    freerun_speed: float = 1.0  # pacing of the free-run phase before PX4's first actuator message
+    battery: bool = True  # send BATTERY_STATUS of the simulated pack to PX4 (set SIM_BAT_ENABLE 0)
+    battery_host: str = "127.0.0.1"
+    battery_port: int | None = None  # None -> 14580 + instance
+    px4_sysid: int | None = None  # None -> 1 + instance (PX4's MAV_SYS_ID)
+    heartbeat_wait_s: float = 2.0  # after accept, wait this long for PX4's HEARTBEAT before sending
+    stall_log_s: float = 5.0  # log when PX4 has not answered for this long (then keep waiting)
+    answer_grace_s: float = 2.0  # only older actuator times came for this long: lockstep by order
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.instance <= 255:
+            raise ValueError(f"PX4 instance must be 0..255, got {self.instance}")
+        for name in ("port", "battery_port"):
+            v = getattr(self, name)
+            if v is not None and not 0 <= v <= 65535:
+                raise ValueError(f"{name} must be 0..65535, got {v}")
+        if self.px4_sysid is not None and not 1 <= self.px4_sysid <= 255:
+            raise ValueError(f"PX4 sysid must be 1..255, got {self.px4_sysid}")
+        if self.sensor_rate_hz <= 0:
+            raise ValueError(f"sensor rate must be > 0 Hz, got {self.sensor_rate_hz}")
+        if self.speed_factor is not None and not self.speed_factor > 0.0:
+            raise ValueError(f"speed factor must be > 0, got {self.speed_factor}")
+        if not self.freerun_speed > 0.0:
+            raise ValueError(f"free-run speed must be > 0, got {self.freerun_speed}")
+
+    @property
+    def tcp_port(self) -> int:
+        return SIM_TCP_BASE_PORT + self.instance if self.port is None else self.port
+
+    @property
+    def udp_port(self) -> int:
+        return PX4_ONBOARD_UDP_BASE_PORT + self.instance if self.battery_port is None else self.battery_port
+
+    @property
+    def sysid(self) -> int:
+        return PX4_BASE_SYSID + self.instance if self.px4_sysid is None else self.px4_sysid
+
+
+@dataclass
+class Px4Stats:
+    """Counters of the PX4 link (since start)."""
+
+    connections: int = 0
+    disconnects: int = 0
+    hil_sensor_sent: int = 0
+    hil_gps_sent: int = 0
+    hil_state_quaternion_sent: int = 0
+    battery_status_sent: int = 0
+    actuators_received: int = 0
+    stale_actuators: int = 0  # actuator messages older than the sensor time being waited for
+    heartbeats_received: int = 0
+    commands_received: int = 0
+    ignored_messages: int = 0  # valid frames of messages this link does not use
+    lockstep_steps: int = 0  # ticks that waited for (and got) PX4's answer
+    frames: SplitterStats = field(default_factory=SplitterStats)
+
+
+class Px4Disconnected(Exception):
+    """The PX4 connection closed or failed."""
+
+
+class Px4Backend:
+    """PX4 SITL over TCP (the simulator is the server) in lockstep; implements the Backend protocol."""
+
+    def __init__(
+        self, config: Px4Config | None = None, log: Callable[[str], None] | None = None, tlog: Any = None
+    ) -> None:
+        self.config = config if config is not None else Px4Config()
+        self.log = log if log is not None else _stderr
+        self.tlog = tlog  # optional bridges.logs.tlog.TlogWriter: every frame in and out
+        self.sample_taps: list[Tap] = []  # per-tick hooks (CAN, logs): tap(time_us, sample, sim)
+        self.stats = Px4Stats()
+        self._splitter = FrameSplitter()
+        self.stats.frames = self._splitter.stats
+        cfg = self.config
+        self._link = new_link(cfg.sysid, SIM_COMPID)  # our frames on the TCP link
+        self._battery_link = new_link(cfg.sysid, MAV_COMP_ID_BATTERY)
+        self._listener: socket.socket | None = None
+        self._conn: socket.socket | None = None
+        self._poller: Any = None
+        self._udp: socket.socket | None = None
+        self._command: HilActuatorControls | None = None
+        self._lockstep = False
+        self._answered = False  # the answer for the last sent sensor time has arrived
+        self._sent_time_us = -1  # time_usec of the last HIL_SENSOR sent
+        self._hsq_interval_us: int | None = None  # HIL_STATE_QUATERNION interval asked by PX4
+        self._hsq_next_us = 0
+        self._heartbeat_seen = False
+        self._stale_since_send = 0  # actuator messages older than the sensor time, since the last send
+        self._count_mode = False  # fallback: any actuator message after a send answers it
+        self._time_us = 0  # sim time of the current tick
+        self._pacer = Pacer(cfg.freerun_speed)
+
+    # --- Backend protocol -----------------------------------------------------------------------
+    @property
+    def rate_hz(self) -> int:
+        """How often the runner calls :meth:`on_tick` [Hz] (the HIL_SENSOR rate)."""
+        return self.config.sensor_rate_hz
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """(host, port) the TCP server listens on (the real port once started, e.g. for port 0)."""
+        if self._listener is not None:
+            return self._listener.getsockname()[:2]
+        return self.config.host, self.config.tcp_port
+
+    def start(self) -> None:
+        """Open the TCP server (and the battery UDP socket) and say how to start PX4."""
+        cfg = self.config
+        lst = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        lst.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            lst.bind((cfg.host, cfg.tcp_port))
+        except OSError:
+            lst.close()
+            raise
+        lst.listen(1)
+        self._listener = lst
+        if cfg.battery:
+            self._udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        host, port = self.address
+        inst = f" -i {cfg.instance}" if cfg.instance else ""
+        battery = (
+            f"; battery to UDP {cfg.battery_host}:{cfg.udp_port} as {cfg.sysid}/{MAV_COMP_ID_BATTERY}, "
+            "so set 'param set SIM_BAT_ENABLE 0' in PX4"
+            if cfg.battery
+            else ""
+        )
+        self.log(
+            f"px4: waiting for PX4 on tcp://{host}:{port}: start it with 'make px4_sitl none_iris' "
+            f"or 'PX4_SIM_MODEL=none_iris bin/px4{inst}' from PX4's build folder{battery}"
+        )
+
+    def stop(self) -> None:
+        """Close every socket (idempotent)."""
+        self._close_conn()
+        for s in (self._listener, self._udp):
+            if s is not None:
+                s.close()
+        self._listener = self._udp = None
+
+    def reset(self) -> None:
+        """Back to the state after :meth:`start`: peer dropped, command forgotten, free-run again."""
+        self._close_conn()
+        self._to_freerun()
+
+    def actuator_command(self) -> HilActuatorControls | None:
+        """PX4's latest HIL_ACTUATOR_CONTROLS (zeros, disarmed, after a disconnect); None before any."""
+        return self._command
+
+    def on_tick(self, time_us: int, sim: Any) -> None:
+        """Exchange one sensor step with PX4 (see the module docstring)."""
+        self._time_us = time_us
+        if self._conn is None:
+            self._connect()
+        try:
+            self._poll()
+            if time_us <= 0:
+                return  # time_usec 0 is PX4's "never": the first HIL_SENSOR carries one period
+            self._send_sensors(time_us, sim)
+            if self._lockstep:
+                self._wait_answer()
+                self.stats.lockstep_steps += 1
+        except Px4Disconnected as exc:
+            self._on_disconnect(time_us, str(exc))
+            return
+        self._pacer.wait(time_us)
+
+    # --- connection -----------------------------------------------------------------------------
+    def _connect(self) -> None:
+        """Block until PX4 connects (the simulation is frozen meanwhile), then wait for its HEARTBEAT."""
+        if self._listener is None:
+            raise RuntimeError("Px4Backend.start() was not called")
+        conn, peer = self._listener.accept()
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        conn.setblocking(False)
+        self._conn = conn
+        self._poller = select.poll()
+        self._poller.register(conn, select.POLLIN)
+        self._splitter.clear()
+        self._heartbeat_seen = False
+        self._hsq_interval_us = None  # a new PX4 asks again
+        self._count_mode = False
+        self.stats.connections += 1
+        self.log(f"px4: PX4 connected from {peer[0]}:{peer[1]}")
+        waited_ms = 0
+        step_ms = 50
+        try:
+            while not self._heartbeat_seen and waited_ms < self.config.heartbeat_wait_s * 1000:
+                self._read(step_ms)
+                waited_ms += step_ms
+        except Px4Disconnected as exc:
+            self._close_conn()
+            self.log(f"px4: PX4 left during the handshake ({exc}); waiting again")
+            self._connect()
+            return
+        if not self._heartbeat_seen:
+            self.log("px4: no HEARTBEAT from PX4 yet; sending sensors anyway")
+        self._to_freerun()
+
+    def _to_freerun(self) -> None:
+        self._lockstep = False
+        self._answered = False
+        self._pacer = Pacer(self.config.freerun_speed)
+        self._pacer.restart(self._time_us)
+        if self._command is not None:
+            self._command = HilActuatorControls(self._command.time_usec, [0.0] * 16, 0, 0)
+
+    def _close_conn(self) -> None:
+        if self._conn is not None:
+            try:
+                self._conn.close()
+            finally:
+                self._conn = None
+                self._poller = None
+
+    def _on_disconnect(self, time_us: int, why: str) -> None:
+        self.stats.disconnects += 1
+        self._close_conn()
+        self._to_freerun()
+        host, port = self.address
+        self.log(
+            f"px4: PX4 disconnected at sim time {time_us / 1e6:.3f} s ({why}); simulation frozen, motors "
+            f"off, waiting for PX4 to reconnect on tcp://{host}:{port}"
+        )
+        self._connect()
+        self.log(f"px4: resuming at sim time {time_us / 1e6:.3f} s (free-run until PX4 commands)")
+
+    # --- receive --------------------------------------------------------------------------------
+    def _read(self, timeout_ms: int) -> bool:
+        """Wait up to ``timeout_ms`` (0 = poll) for bytes, feed and handle them; False if none came."""
+        conn = self._conn
+        assert conn is not None
+        if timeout_ms and not self._poller.poll(timeout_ms):
+            return False
+        got = False
+        while True:
+            try:
+                data = conn.recv(RECV_CHUNK)
+            except BlockingIOError:
+                break
+            except OSError as exc:
+                raise Px4Disconnected(exc.strerror or str(exc)) from exc
+            if not data:
+                raise Px4Disconnected("connection closed by PX4")
+            got = True
+            self._splitter.feed(data)
+            if len(data) < RECV_CHUNK:
+                break
+        if got:
+            self._handle_frames()
+        return got
+
+    def _poll(self) -> None:
+        self._read(0)
+
+    def _handle_frames(self) -> None:
+        sp = self._splitter
+        st = self.stats
+        tlog = self.tlog
+        while (f := sp.next_frame()) is not None:
+            if tlog is not None:
+                tlog.write(f.raw)
+            msgid = f.msgid
+            if msgid == MSG_ID_HIL_ACTUATOR_CONTROLS:
+                cmd = actuator_controls_from_payload(f.payload)
+                st.actuators_received += 1
+                self._command = cmd
+                if not self._lockstep:
+                    self._lockstep = True
+                    self._answered = True  # nothing outstanding yet: the next tick sends and waits
+                    self._pacer = Pacer(self.config.speed_factor)
+                    self._pacer.restart(self._time_us)
+                    self.log(
+                        f"px4: first actuator message (PX4 time {cmd.time_usec / 1e6:.3f} s): lockstep on"
+                    )
+                elif cmd.time_usec >= self._sent_time_us or self._count_mode:
+                    self._answered = True
+                else:
+                    st.stale_actuators += 1
+                    self._stale_since_send += 1
+            elif msgid == MSG_ID_HEARTBEAT:
+                st.heartbeats_received += 1
+                self._heartbeat_seen = True
+                self._send(self._logged(self._heartbeat()))
+            elif msgid == MSG_ID_COMMAND_LONG:
+                st.commands_received += 1
+                self._handle_command(self._link.decode(bytearray(f.raw)))
+            else:
+                st.ignored_messages += 1
+
+    def _wait_answer(self) -> None:
+        """Block until PX4's HIL_ACTUATOR_CONTROLS for the last sensor time has arrived."""
+        stall_ms = max(1, int(self.config.stall_log_s * 1000))
+        while not self._answered:
+            if self._stale_since_send and not self._count_mode:
+                # PX4 answers, but not with our sensor time: its clock is not the sensor time (another
+                # PX4 version?). After a short grace, fall back to "the next actuator message answers".
+                if not self._read(max(1, int(self.config.answer_grace_s * 1000))):
+                    self._count_mode = self._answered = True
+                    self.log(
+                        "px4: PX4's actuator time_usec does not echo the sensor time "
+                        f"({self._command.time_usec if self._command else '?'} us for {self._sent_time_us} "
+                        "us): lockstep by message order from now on"
+                    )
+                continue
+            if not self._read(stall_ms):
+                self.log(
+                    f"px4: no answer from PX4 for {self.config.stall_log_s:g} s (waiting for the "
+                    f"actuator message of sensor time {self._sent_time_us} us); still waiting"
+                )
+
+    def _handle_command(self, msg: Any) -> None:
+        cmd = int(msg.command)
+        result = mavlink2.MAV_RESULT_UNSUPPORTED
+        if cmd == MAV_CMD_SET_MESSAGE_INTERVAL and int(msg.param1) == MSG_ID_HIL_STATE_QUATERNION:
+            interval = float(msg.param2)
+            if interval < 0:  # -1: stop
+                self._hsq_interval_us = None
+            elif interval == 0:  # 0: default rate = every sensor step
+                self._hsq_interval_us = 1_000_000 // self.config.sensor_rate_hz
+            else:
+                self._hsq_interval_us = int(interval)
+            self._hsq_next_us = 0
+            result = mavlink2.MAV_RESULT_ACCEPTED
+        ack = mavlink2.MAVLink_command_ack_message(
+            cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
+        self._send(self._logged(ack.pack(self._link)))
+
+    # --- send -----------------------------------------------------------------------------------
+    def _heartbeat(self) -> bytes:
+        hb = mavlink2.MAVLink_heartbeat_message(
+            mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE, 3
+        )
+        return hb.pack(self._link)
+
+    def _logged(self, frame: bytes) -> bytes:
+        if self.tlog is not None:
+            self.tlog.write(frame)
+        return frame
+
+    def _send(self, data: bytes) -> None:
+        conn = self._conn
+        assert conn is not None
+        view = memoryview(data)
+        while view:
+            try:
+                n = conn.send(view)
+            except BlockingIOError:
+                select.select([], [conn], [], 1.0)
+                continue
+            except OSError as exc:
+                raise Px4Disconnected(exc.strerror or str(exc)) from exc
+            view = view[n:]
+
+    def _send_sensors(self, time_us: int, sim: Any) -> None:
+        sample = sim.sample_sensors()
+        link = self._link
+        st = self.stats
+        out = encode(link, build_hil_sensor(sample))
+        st.hil_sensor_sent += 1
+        tlog = self.tlog
+        if tlog is not None:
+            tlog.write(out)
+        gps = build_hil_gps(sample)
+        if gps is not None:
+            frame = encode(link, gps)
+            out += frame
+            st.hil_gps_sent += 1
+            if tlog is not None:
+                tlog.write(frame)
+        if self._hsq_interval_us is not None and time_us >= self._hsq_next_us:
+            frame = encode(link, build_hil_state_quaternion(sample))
+            out += frame
+            if tlog is not None:
+                tlog.write(frame)
+            st.hil_state_quaternion_sent += 1
+            nxt = self._hsq_next_us + self._hsq_interval_us
+            self._hsq_next_us = nxt if nxt > time_us else time_us + self._hsq_interval_us
+        self._sent_time_us = time_us
+        self._answered = False
+        self._stale_since_send = 0
+        self._send(out)
+        if self._udp is not None and sample.battery_new:
+            bat = build_battery_status(sample)
+            if bat is not None:
+                try:
+                    frame = self._logged(encode(self._battery_link, bat))
+                    self._udp.sendto(frame, (self.config.battery_host, self.config.udp_port))
+                    st.battery_status_sent += 1
+                except OSError as exc:
+                    if exc.errno not in (errno.ECONNREFUSED, errno.EAGAIN):
+                        raise
+        for tap in self.sample_taps:
+            tap(time_us, sample, sim)

@@ -1,0 +1,46 @@
+"""``sitl view PATH.rrd``: open a recording in the rerun viewer, or say clearly why it cannot."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from bridges.rerun.recorder import has_display
+
+
+class ViewerError(RuntimeError):
+    """The recording cannot be shown (no file, no viewer, no display)."""
+
+
+def viewer_command(path: Path) -> list[str]:
+    """The command that opens ``path``: the ``rerun`` executable of the installed rerun-sdk."""
+    exe = shutil.which("rerun")
+    if exe is None:
+        exe_dir = Path(sys.executable).parent
+        cand = exe_dir / "rerun"
+        if not cand.exists():
+            raise ViewerError("the rerun viewer is not installed (pip install 'quadsitl[telemetry]')")
+        exe = str(cand)
+    return [exe, str(path)]
+
+
+def open_recording(path: str | Path, wait: bool = False) -> subprocess.Popen[bytes]:
+    """Start the viewer on ``path`` (detached unless ``wait``); :class:`ViewerError` when it cannot."""
+    path = Path(path)
+    if not path.is_file():
+        raise ViewerError(f"{path}: no such recording")
+    if not has_display():
+        raise ViewerError(
+            f"no display to open the viewer on (DISPLAY/WAYLAND_DISPLAY unset); copy {path} to a machine "
+            "with a screen and run `rerun` there, or `rerun --web-viewer` here and open it in a browser"
+        )
+    cmd = viewer_command(path)
+    try:
+        proc = subprocess.Popen(cmd, start_new_session=not wait)
+    except OSError as exc:
+        raise ViewerError(f"cannot start {cmd[0]}: {exc}") from exc
+    if wait:
+        proc.wait()
+    return proc

@@ -1,0 +1,243 @@
+"""Named, typed autopilot parameters (PX4 names) with default, range, unit and description.
+
+Types are MAVLink's ``MAV_PARAM_TYPE_REAL32`` (9) and ``MAV_PARAM_TYPE_INT32`` (6), so the MAVLink
+parameter protocol can serve the store as it is (``names()`` gives a stable index order).
+Defaults are PX4's unless stated; the few that depend on the vehicle (hover thrust, thrust model,
+cell count, capacity, battery scaling) come from the :class:`~sitl.autopilot.config.AutopilotConfig`
+through :meth:`ParameterStore.for_config`.
+
+Deviation from PX4, stated: the rate-loop gains ``MC_*RATE_P/I/D`` act on angular acceleration
+([rad/s^2] per [rad/s] of rate error), and the allocator multiplies by the configured inertia. PX4's
+gains act on a normalized torque, so their values are airframe-specific; these are portable between
+``iris`` and ``paper``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from sitl.autopilot.config import AutopilotConfig
+
+MAV_PARAM_TYPE_INT32 = 6
+MAV_PARAM_TYPE_REAL32 = 9
+
+
+class ParameterError(ValueError):
+    """A refused parameter name or value; the message says which and why."""
+
+
+@dataclass(frozen=True, slots=True)
+class ParamDef:
+    name: str
+    type: int  # MAV_PARAM_TYPE_REAL32 | MAV_PARAM_TYPE_INT32
+    default: float
+    lo: float
+    hi: float
+    unit: str
+    description: str
+
+
+R, I = MAV_PARAM_TYPE_REAL32, MAV_PARAM_TYPE_INT32
+_DEG = math.pi / 180.0
+
+PARAMS: tuple[ParamDef, ...] = (
+    # --- navigation / modes
+    ParamDef("MIS_TAKEOFF_ALT", R, 2.5, 0.0, 80.0, "m", "takeoff altitude above home"),
+    ParamDef("RTL_RETURN_ALT", R, 60.0, 0.0, 150.0, "m", "return altitude above home"),
+    ParamDef(
+        "RTL_MIN_DIST", R, 5.0, 0.0, 100.0, "m", "closer to home than this, return at the current altitude"
+    ),
+    ParamDef(
+        "NAV_ACC_RAD", R, 2.0, 0.05, 200.0, "m", "waypoint acceptance radius (when the item gives none)"
+    ),
+    ParamDef("NAV_MC_ALT_RAD", R, 0.8, 0.05, 10.0, "m", "waypoint vertical acceptance"),
+    ParamDef("MPC_XY_CRUISE", R, 5.0, 0.5, 20.0, "m/s", "horizontal speed in auto modes"),
+    ParamDef("MPC_XY_VEL_MAX", R, 12.0, 0.5, 20.0, "m/s", "maximum horizontal speed"),
+    ParamDef("MPC_Z_VEL_MAX_UP", R, 3.0, 0.5, 8.0, "m/s", "maximum climb rate"),
+    ParamDef("MPC_Z_VEL_MAX_DN", R, 1.5, 0.5, 4.0, "m/s", "maximum descent rate"),
+    ParamDef("MPC_TKO_SPEED", R, 1.5, 0.5, 5.0, "m/s", "takeoff climb rate"),
+    ParamDef("MPC_LAND_SPEED", R, 0.7, 0.2, 2.0, "m/s", "landing descent rate below MPC_LAND_ALT1"),
+    ParamDef("MPC_LAND_ALT1", R, 10.0, 0.0, 122.0, "m", "below this altitude descend at MPC_LAND_SPEED"),
+    ParamDef("MPC_THR_HOVER", R, 0.5, 0.05, 0.9, "norm", "hover thrust (normalized collective)"),
+    ParamDef("MPC_THR_MIN", R, 0.05, 0.0, 0.5, "norm", "minimum collective thrust in air"),
+    ParamDef("MPC_THR_MAX", R, 1.0, 0.1, 1.0, "norm", "maximum collective thrust"),
+    ParamDef("MPC_TILTMAX_AIR", R, 45.0, 20.0, 89.0, "deg", "maximum tilt"),
+    ParamDef("THR_MDL_FAC", R, 0.0, 0.0, 1.0, "-", "thrust model: thrust = (1 - f) u + f u^2"),
+    ParamDef("MC_BAT_SCALE_EN", I, 1, 0, 1, "-", "scale motor commands with the battery voltage"),
+    ParamDef("MC_IDLE_THR", R, 0.05, 0.0, 0.3, "norm", "motor command when armed on the ground"),
+    # --- position / velocity controller (PX4 units: acceleration per velocity error)
+    ParamDef("MPC_XY_P", R, 0.95, 0.0, 2.0, "1/s", "horizontal position gain"),
+    ParamDef("MPC_Z_P", R, 1.0, 0.0, 2.0, "1/s", "vertical position gain"),
+    ParamDef("MPC_XY_VEL_P_ACC", R, 1.8, 1.2, 5.0, "1/s", "horizontal velocity P"),
+    ParamDef("MPC_XY_VEL_I_ACC", R, 0.4, 0.0, 60.0, "1/s^2", "horizontal velocity I"),
+    ParamDef("MPC_XY_VEL_D_ACC", R, 0.2, 0.0, 2.0, "-", "horizontal velocity D"),
+    ParamDef("MPC_Z_VEL_P_ACC", R, 4.0, 2.0, 15.0, "1/s", "vertical velocity P"),
+    ParamDef("MPC_Z_VEL_I_ACC", R, 2.0, 0.2, 8.0, "1/s^2", "vertical velocity I"),
+    ParamDef("MPC_Z_VEL_D_ACC", R, 0.0, 0.0, 2.0, "-", "vertical velocity D"),
+    # --- attitude controller
+    ParamDef("MC_ROLL_P", R, 6.5, 0.0, 12.0, "1/s", "roll angle gain"),
+    ParamDef("MC_PITCH_P", R, 6.5, 0.0, 12.0, "1/s", "pitch angle gain"),
+    ParamDef("MC_YAW_P", R, 2.8, 0.0, 5.0, "1/s", "yaw angle gain"),
+    ParamDef("MC_ROLLRATE_MAX", R, 220.0, 0.0, 1800.0, "deg/s", "maximum roll rate"),
+    ParamDef("MC_PITCHRATE_MAX", R, 220.0, 0.0, 1800.0, "deg/s", "maximum pitch rate"),
+    ParamDef("MC_YAWRATE_MAX", R, 200.0, 0.0, 1800.0, "deg/s", "maximum yaw rate"),
+    # --- rate controller (angular acceleration per rate error, see the module docstring)
+    ParamDef("MC_ROLLRATE_P", R, 16.0, 0.0, 200.0, "1/s", "roll rate P [rad/s^2 per rad/s]"),
+    ParamDef("MC_ROLLRATE_I", R, 8.0, 0.0, 500.0, "1/s^2", "roll rate I"),
+    ParamDef("MC_ROLLRATE_D", R, 0.3, 0.0, 10.0, "-", "roll rate D [rad/s^2 per rad/s^2]"),
+    ParamDef("MC_RR_INT_LIM", R, 20.0, 0.0, 500.0, "rad/s^2", "roll rate integrator limit"),
+    ParamDef("MC_PITCHRATE_P", R, 16.0, 0.0, 200.0, "1/s", "pitch rate P"),
+    ParamDef("MC_PITCHRATE_I", R, 8.0, 0.0, 500.0, "1/s^2", "pitch rate I"),
+    ParamDef("MC_PITCHRATE_D", R, 0.3, 0.0, 10.0, "-", "pitch rate D"),
+    ParamDef("MC_PR_INT_LIM", R, 20.0, 0.0, 500.0, "rad/s^2", "pitch rate integrator limit"),
+    ParamDef("MC_YAWRATE_P", R, 8.0, 0.0, 200.0, "1/s", "yaw rate P"),
+    ParamDef("MC_YAWRATE_I", R, 4.0, 0.0, 500.0, "1/s^2", "yaw rate I"),
+    ParamDef("MC_YAWRATE_D", R, 0.0, 0.0, 10.0, "-", "yaw rate D"),
+    ParamDef("MC_YR_INT_LIM", R, 10.0, 0.0, 500.0, "rad/s^2", "yaw rate integrator limit"),
+    # --- battery
+    ParamDef("BAT_N_CELLS", I, 3, 1, 24, "-", "cells in series"),
+    ParamDef("BAT_V_EMPTY", R, 3.5, 2.5, 4.5, "V", "cell voltage at 0 % (loaded, compensated)"),
+    ParamDef("BAT_V_CHARGED", R, 4.05, 3.0, 4.5, "V", "cell voltage at 100 %"),
+    ParamDef("BAT_R_INTERNAL", R, 0.005, 0.0, 0.2, "Ohm", "internal resistance per cell (load compensation)"),
+    ParamDef(
+        "BAT1_CAPACITY", R, -1.0, -1.0, 100000.0, "mAh", "capacity for coulomb counting (-1 = voltage only)"
+    ),
+    ParamDef("BAT_LOW_THR", R, 0.15, 0.05, 0.5, "norm", "low battery threshold (remaining fraction)"),
+    ParamDef("BAT_CRIT_THR", R, 0.07, 0.02, 0.4, "norm", "critical battery threshold"),
+    ParamDef("BAT_EMERGEN_THR", R, 0.05, 0.0, 0.3, "norm", "emergency battery threshold"),
+    ParamDef(
+        "COM_LOW_BAT_ACT",
+        I,
+        1,
+        0,
+        3,
+        "-",
+        "battery failsafe: 0 warn only, 1 return at low + land at critical (default), "
+        "2 land at critical, 3 return at critical + land at emergency (PX4's 3)",
+    ),
+    # --- commander
+    ParamDef("COM_OF_LOSS_T", R, 0.5, 0.0, 60.0, "s", "offboard setpoint timeout, then hold"),
+    ParamDef("COM_DISARM_LAND", R, 2.0, -1.0, 20.0, "s", "disarm this long after landing (-1 = never)"),
+    ParamDef("COM_SPOOLUP_TIME", R, 1.0, 0.0, 5.0, "s", "collective ramp from idle when leaving the ground"),
+    ParamDef("COM_ARM_WO_GPS", I, 0, 0, 1, "-", "allow arming without a 3D GPS fix"),
+)
+del R, I
+
+_BY_NAME: dict[str, ParamDef] = {d.name: d for d in PARAMS}
+
+
+def _fmt(v: float) -> str:
+    return f"{v:g}"
+
+
+class ParameterStore:
+    """The parameter values of one autopilot; ``set`` refuses unknown names and out-of-range values.
+
+    Listeners registered with :meth:`on_change` are called as ``fn(name, value)`` after each change
+    (the autopilot uses this to refresh its compiled gain arrays).
+    """
+
+    def __init__(self, overrides: Mapping[str, float] | None = None) -> None:
+        self._values: dict[str, float] = {d.name: d.default for d in PARAMS}
+        self._defaults: dict[str, float] = dict(self._values)
+        self._listeners: list[Callable[[str, float], None]] = []
+        if overrides:
+            self.set_many(overrides)
+
+    @classmethod
+    def for_config(
+        cls, config: AutopilotConfig, overrides: Mapping[str, float] | None = None
+    ) -> ParameterStore:
+        """A store whose vehicle-dependent defaults come from ``config`` (then ``overrides``)."""
+        store = cls()
+        for name, value in config.param_defaults().items():
+            store._set_default(name, value)
+        if overrides:
+            store.set_many(overrides)
+        return store
+
+    def _set_default(self, name: str, value: float) -> None:
+        self._check(name, value)
+        v = self._coerce(name, value)
+        self._values[name] = v
+        self._defaults[name] = v
+
+    # --- queries
+    @staticmethod
+    def names() -> list[str]:
+        """All names in a stable order (the MAVLink param_index)."""
+        return [d.name for d in PARAMS]
+
+    @staticmethod
+    def definition(name: str) -> ParamDef:
+        try:
+            return _BY_NAME[name]
+        except KeyError:
+            raise ParameterError(f"unknown parameter {name!r}") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in _BY_NAME
+
+    def __len__(self) -> int:
+        return len(PARAMS)
+
+    def get(self, name: str) -> float:
+        """The value (an ``int`` for INT32 parameters)."""
+        self.definition(name)
+        return self._values[name]
+
+    def __getitem__(self, name: str) -> float:
+        return self.get(name)
+
+    def default(self, name: str) -> float:
+        self.definition(name)
+        return self._defaults[name]
+
+    def items(self) -> Iterable[tuple[str, float]]:
+        return ((d.name, self._values[d.name]) for d in PARAMS)
+
+    # --- changes
+    def _check(self, name: str, value: float) -> None:
+        d = self.definition(name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ParameterError(f"parameter {name} = {value!r} refused: not a finite number")
+        if d.type == MAV_PARAM_TYPE_INT32 and float(value) != int(value):
+            raise ParameterError(f"parameter {name} = {_fmt(value)} refused: INT32 needs an integer")
+        if not d.lo <= value <= d.hi:
+            raise ParameterError(
+                f"parameter {name} = {_fmt(value)} refused: out of range {_fmt(d.lo)}..{_fmt(d.hi)}"
+                + (f" {d.unit}" if d.unit not in ("", "-") else "")
+            )
+
+    @staticmethod
+    def _coerce(name: str, value: float) -> float:
+        return int(value) if _BY_NAME[name].type == MAV_PARAM_TYPE_INT32 else float(value)
+
+    def set(self, name: str, value: float) -> float:
+        """Set ``name`` to ``value``; raises :class:`ParameterError` (unknown, wrong type, range)."""
+        self._check(name, value)
+        v = self._coerce(name, value)
+        self._values[name] = v
+        for fn in self._listeners:
+            fn(name, v)
+        return v
+
+    def set_many(self, values: Mapping[str, float]) -> None:
+        """Set several at once; every problem is reported together and nothing is changed then."""
+        errors = []
+        for name, value in values.items():
+            try:
+                self._check(name, value)
+            except ParameterError as exc:
+                errors.append(str(exc))
+        if errors:
+            raise ParameterError("; ".join(errors))
+        for name, value in values.items():
+            self.set(name, value)
+
+    def on_change(self, fn: Callable[[str, float], None]) -> None:
+        self._listeners.append(fn)

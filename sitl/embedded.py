@@ -1,0 +1,296 @@
+"""The embedded autopilot as a Backend of the runner, and its configuration from the airframe.
+
+This module may import ``vehicle`` (the autopilot may not): :func:`config_from_airframe` derives
+what PX4 would be told through its CA_ROTOR* / MPC_THR_HOVER / THR_MDL_FAC / BAT_* parameters
+from the airframe file and the model choice, by solving the static hover point of the powertrain
+model for a range of thrusts. :class:`EmbeddedAutopilotBackend` samples the sensors, builds the
+message records, calls :meth:`Autopilot.update` and applies the motor commands.
+
+The scenario's ``[autopilot]`` table (all keys optional; a non-empty table selects the embedded
+autopilot, ``enabled = true`` alone flies with defaults)::
+
+    enabled = true
+    takeoff_s = 1.0            # arm and take off at this time [s] (absent: stay on the ground)
+    takeoff_alt_m = 5.0        # takeoff altitude above home [m] (absent: MIS_TAKEOFF_ALT)
+    mission = [[n, e, alt], ...]   # waypoints [m] north/east of home and above home, flown after takeoff
+    mission_hold_s = 0.0       # hold time at each waypoint [s]
+    mission_speed_m_s = 5.0    # DO_CHANGE_SPEED before the first waypoint (absent: MPC_XY_CRUISE)
+    return_after_mission = false   # a NAV_RETURN_TO_LAUNCH item at the end
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from sitl.autopilot import Autopilot, AutopilotConfig, MissionItem, ParameterError, ParameterStore
+from sitl.autopilot.types import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_NAV_WAYPOINT,
+    MAV_FRAME_LOCAL_NED,
+    MAV_FRAME_MISSION,
+)
+from sitl.messages import HilActuatorControls, build_hil_state_quaternion, build_messages
+from sitl.scenario import ScenarioError
+from vehicle.airframe import Airframe
+from vehicle.layout import MOTOR_MODELS, P_ESC_VREF, P_MOTOR_MODEL, R_KQ, R_KT1, R_KT2
+from vehicle.model import hover_point
+
+AUTOPILOT_KEYS = (
+    "enabled",
+    "takeoff_s",
+    "takeoff_alt_m",
+    "mission",
+    "mission_hold_s",
+    "mission_speed_m_s",
+    "return_after_mission",
+)
+
+
+def _motor_command(
+    p: np.ndarray, rot: np.ndarray, thrust_per_rotor_n: float, v_nom: float, emf: float
+) -> float:
+    """Steady motor command [0..] for a thrust per rotor, relative to the nominal voltage ``v_nom``."""
+    hp = hover_point(p, rot, emf, vertical_force_n=rot.shape[0] * thrust_per_rotor_n)
+    if int(p[P_MOTOR_MODEL]) == MOTOR_MODELS["ideal"]:
+        return hp.throttle
+    return hp.motor_voltage_v / v_nom
+
+
+def config_from_airframe(
+    airframe: Airframe, p: np.ndarray, rot: np.ndarray, battery_model: str
+) -> AutopilotConfig:
+    """The autopilot's view of the vehicle (geometry, thrust model, battery parameters)."""
+    n = len(airframe.rotors)
+    bat = airframe.battery
+    model = int(p[P_MOTOR_MODEL])
+    v_ref = float(p[P_ESC_VREF])
+    if battery_model == "ideal":
+        v_nom = bat.ideal_voltage_v
+    else:
+        v_nom = 3.7 * bat.cells_series
+    scaling = model != MOTOR_MODELS["ideal"] and v_ref <= 0.0
+    if v_ref > 0.0:
+        v_nom = v_ref
+    emf = v_nom
+    # max thrust per motor: the thrust at command 1 (bisection on the static curve)
+    lo, hi = 0.0, 1.0
+    while _motor_command(p, rot, hi, v_nom, emf) < 1.0 and hi < 1e5:
+        hi *= 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if _motor_command(p, rot, mid, v_nom, emf) < 1.0:
+            lo = mid
+        else:
+            hi = mid
+    t_max = 0.5 * (lo + hi)
+    # THR_MDL_FAC: least squares of f = (1 - k) c + k c^2 over the thrust range
+    fr = np.linspace(0.05, 1.0, 20)
+    c = np.array([_motor_command(p, rot, f * t_max, v_nom, emf) for f in fr])
+    basis = c * c - c
+    k = float(np.dot(fr - c, basis) / np.dot(basis, basis)) if np.dot(basis, basis) > 0 else 0.0
+    weight = airframe.body.mass_kg * 9.80665
+    inertia = np.diag(airframe.body.inertia_cm_kg_m2)
+    kt = rot[0, R_KT2] if rot[0, R_KT2] > 0 else rot[0, R_KT1]
+    km = float(rot[0, R_KQ] / kt) if kt > 0 else 0.0
+    # battery parameters the user would set for this pack: a line through the OCV table over the
+    # low state-of-charge range where the thresholds act (5..30 %)
+    soc_tab, v_tab = np.asarray(bat.ocv_soc), np.asarray(bat.ocv_cell_v)
+    sel = (soc_tab >= 0.05) & (soc_tab <= 0.3)
+    v_empty = v_full = None
+    if battery_model != "ideal" and sel.sum() >= 2:
+        slope, icpt = np.polyfit(soc_tab[sel], v_tab[sel], 1)
+        v_empty, v_full = float(icpt), float(icpt + slope)
+    if battery_model == "thevenin":
+        r_cell = (bat.r0_ohm + bat.r1_ohm + bat.r2_ohm) / bat.cells_series
+    elif battery_model == "shepherd":
+        r_cell = bat.shepherd_resistance_ohm / bat.cells_series
+    else:
+        r_cell = 0.0
+    return AutopilotConfig(
+        rotor_positions_frd_m=tuple(tuple(float(v) for v in r.position_frd_m) for r in airframe.rotors),
+        rotor_spin=tuple(int(r.spin) for r in airframe.rotors),
+        moment_ratio_m=km,
+        mass_kg=airframe.body.mass_kg,
+        inertia_frd_kg_m2=(float(inertia[0]), float(inertia[1]), float(inertia[2])),
+        max_thrust_per_motor_n=t_max,
+        hover_thrust=weight / (n * t_max),
+        thrust_model_factor=min(max(k, 0.0), 1.0),
+        battery_scaling=scaling,
+        nominal_voltage_v=v_nom,
+        battery_cells=bat.cells_series,
+        battery_capacity_mah=bat.capacity_c / 3.6,
+        cell_v_empty=None if v_empty is None else round(min(max(v_empty, 2.5), 4.4), 3),
+        cell_v_charged=None if v_full is None else round(min(max(v_full, 3.0), 4.5), 3),
+        cell_r_internal_ohm=round(min(r_cell, 0.2), 5),
+    )
+
+
+def autopilot_enabled(scenario: Any) -> bool:
+    """True when the scenario asks for the embedded autopilot (a non-empty [autopilot] table)."""
+    ap = scenario.autopilot
+    return bool(ap) and ap.get("enabled", True) is not False
+
+
+def check_autopilot_table(table: Mapping[str, Any]) -> list[str]:
+    """Problems of a scenario's [autopilot] table, one line each."""
+    errors = []
+    for key in table:
+        if key not in AUTOPILOT_KEYS:
+            errors.append(f"autopilot.{key}: unknown key (known: {', '.join(AUTOPILOT_KEYS)})")
+    for key in ("takeoff_s", "takeoff_alt_m", "mission_hold_s", "mission_speed_m_s"):
+        v = table.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0):
+            errors.append(f"autopilot.{key} = {v!r}: must be a number >= 0")
+    mission = table.get("mission", [])
+    if not isinstance(mission, list):
+        errors.append("autopilot.mission must be a list of [north, east, alt] triples")
+    else:
+        for i, wp in enumerate(mission):
+            if (
+                not isinstance(wp, list)
+                or len(wp) != 3
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in wp)
+            ):
+                errors.append(f"autopilot.mission[{i}] = {wp!r}: must be [north_m, east_m, alt_m]")
+    for key in ("enabled", "return_after_mission"):
+        if key in table and not isinstance(table[key], bool):
+            errors.append(f"autopilot.{key} = {table[key]!r}: must be true or false")
+    return errors
+
+
+def local_mission(
+    waypoints: list[list[float]],
+    home_down_m: float,
+    hold_s: float = 0.0,
+    speed_m_s: float | None = None,
+    rtl: bool = False,
+    acceptance_m: float = 0.0,
+) -> list[MissionItem]:
+    """MissionItems in MAV_FRAME_LOCAL_NED from [north, east, alt above home] waypoints."""
+    items: list[MissionItem] = []
+    if speed_m_s is not None:
+        items.append(
+            MissionItem(
+                seq=0,
+                command=MAV_CMD_DO_CHANGE_SPEED,
+                frame=MAV_FRAME_MISSION,
+                param1=1.0,
+                param2=float(speed_m_s),
+                param3=-1.0,
+                param4=0.0,
+                z=math.nan,
+            )
+        )
+    for n, e, alt in waypoints:
+        items.append(
+            MissionItem(
+                seq=len(items),
+                command=MAV_CMD_NAV_WAYPOINT,
+                frame=MAV_FRAME_LOCAL_NED,
+                param1=float(hold_s),
+                param2=float(acceptance_m),
+                x=float(n),
+                y=float(e),
+                z=home_down_m - float(alt),
+            )
+        )
+    if rtl:
+        items.append(
+            MissionItem(seq=len(items), command=MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=MAV_FRAME_MISSION)
+        )
+    return items
+
+
+class EmbeddedAutopilotBackend:
+    """Backend protocol (docs/ARCHITECTURE.md): the embedded autopilot flying a Simulation."""
+
+    def __init__(
+        self, sim: Any, params: Mapping[str, float] | None = None, table: Mapping[str, Any] | None = None
+    ) -> None:
+        self.sim = sim
+        scenario = sim.scenario
+        table = dict(scenario.autopilot if table is None else table)
+        errors = check_autopilot_table(table)
+        if errors:
+            raise ScenarioError(errors)
+        self.config = config_from_airframe(sim.airframe, sim.p, sim.rot, sim.choice.battery)
+        overrides = dict(scenario.params if params is None else params)
+        try:
+            self.params = ParameterStore.for_config(self.config, overrides)
+        except ParameterError as exc:
+            raise ScenarioError([f"params: {msg}" for msg in str(exc).split("; ")]) from None
+        self.autopilot = Autopilot(self.config, self.params)
+        self.table = table
+        self.rate_hz = self.config.control_rate_hz  # runner Backend protocol
+        self._last: HilActuatorControls | None = None
+        self._script_done = False
+        self.events: list[tuple[int, int, str]] = []  # (time_us, severity, text), kept for reports
+        self.keep_events = True
+
+    # --- Backend protocol
+    def start(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        pass
+
+    def reset(self) -> None:
+        pass
+
+    def on_tick(self, time_us: int, sim: Any) -> None:
+        """Sample the sensors, build the messages, run the autopilot (the runner applies the command)."""
+        sample = sim.sample_sensors()
+        hil_sensor, hil_gps, battery = build_messages(sample)
+        hsq = build_hil_state_quaternion(sample)
+        ap = self.autopilot
+        cmd = ap.update(time_us, hil_sensor, hil_gps, hsq, battery)
+        if not self._script_done:
+            self._script(time_us)
+        self._last = cmd
+        if self.keep_events and ap._events:
+            for sev, text in ap.pop_events():
+                self.events.append((time_us, sev, text))
+
+    def actuator_command(self) -> HilActuatorControls | None:
+        return self._last
+
+    # --- the scenario's script
+    def _script(self, time_us: int) -> None:
+        t = self.table
+        takeoff_s = t.get("takeoff_s")
+        if takeoff_s is None:
+            self._script_done = True
+            return
+        ap = self.autopilot
+        if (
+            time_us < round(takeoff_s * 1e6)
+            or ap.estimator.projection is None
+            or not math.isfinite(ap.battery.remaining)
+        ):
+            return
+        self._script_done = True
+        res = ap.arm()
+        if not res.accepted:
+            self.events.append((time_us, 2, res.reason))
+            return
+        mission = t.get("mission", [])
+        if mission:
+            home_d = float(ap._home()[2])
+            items = local_mission(
+                mission,
+                home_d,
+                t.get("mission_hold_s", 0.0),
+                t.get("mission_speed_m_s"),
+                bool(t.get("return_after_mission", False)),
+            )
+            ap.set_mission(items)
+            if "takeoff_alt_m" in t:
+                ap.params.set("MIS_TAKEOFF_ALT", float(t["takeoff_alt_m"]))
+            ap.start_mission()
+        else:
+            ap.takeoff(t.get("takeoff_alt_m"))

@@ -1,0 +1,1 @@
+"""Studies that reproduce the paper's results (``sitl study paper``)."""

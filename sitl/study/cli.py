@@ -1,0 +1,87 @@
+"""``sitl study paper``: the command-line front of :mod:`sitl.study.paper` (registered by ``sitl.cli``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+DEFAULT_OUT = "out/study-paper"
+
+
+def add_study_parser(sub: Any) -> None:
+    """Add ``study paper`` to the ``sitl`` sub-command parser ``sub``."""
+    study = sub.add_parser("study", help="reproduce the paper's studies")
+    kinds = study.add_subparsers(dest="study", required=True)
+    p = kinds.add_parser(
+        "paper",
+        help="the paper's eight cases (Tables 2-3), converter ripple, endurance; writes a Markdown report",
+        description="Fly the paper's eight cases (fidelity 1-4 x without/with the 3 kg payload) on the "
+        "'paper' airframe along the 5 m / 5 s ramp with the library's controller, print Tables 2 and 3 "
+        "beside the paper and write a Markdown report with figures.",
+    )
+    p.add_argument(
+        "--replica",
+        action="store_true",
+        help="the library's choices: locked-shaft motor (dc_locked), constant 3 A per speed controller, "
+        "force-only payload, battery-scaled motor voltage, no ground",
+    )
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"report folder (default {DEFAULT_OUT})")
+    p.add_argument("--no-plots", action="store_true", help="no PNG figures")
+    p.add_argument("--no-endurance", action="store_true", help="skip the hover-endurance run (Figs. 30-31)")
+    p.add_argument(
+        "--endurance-max-h", type=float, default=8.0, metavar="H", help="time limit of the endurance run [h]"
+    )
+    p.add_argument(
+        "--no-compare", action="store_true", help="do not also run the other model set for the report"
+    )
+    p.add_argument("--no-stability", action="store_true", help="skip the perturbed-start stability checks")
+    p.set_defaults(func=cmd_study_paper)
+
+
+def cmd_study_paper(args: argparse.Namespace) -> int:
+    from sitl.study import paper
+    from sitl.study.report import run_stability_checks, write_report
+
+    replica = bool(args.replica)
+    results = paper.run_study(replica)
+    t2, t3 = paper.table2(results), paper.table3(results)
+    print(f"model set: {'replica (library choices)' if replica else 'physical'}")
+    print(t2)
+    print()
+    print(t3)
+    sw = next(r for r in results if r.case.converter == "switched")
+    c4 = next(r for r in results if r.case.number == 4 and r.case.converter is None)
+    print(
+        f"\nbus ripple (largest peak-to-peak within a 1 ms step, 5-10 s): switched converter "
+        f"{1e3 * sw.bus_ripple_pp_v:.1f} mV, averaged {1e3 * c4.bus_ripple_pp_v:.3g} mV"
+    )
+    sys.stdout.flush()
+    other = None if args.no_compare else paper.run_study(not replica, paper.CASES)
+    zoom = paper.run_ripple_zoom(replica)
+    stability = [] if args.no_stability else run_stability_checks(replica)
+    endurance = None
+    if not args.no_endurance:
+        endurance = paper.run_endurance(replica, max_s=args.endurance_max_h * 3600.0)
+        cut = f"{endurance.cut_off_time_s / 60:.1f} min" if endurance.cut_off_time_s is not None else "never"
+        print(
+            f"endurance (hover at 5 m from SoC 1.0): {endurance.flight_time_s / 60:.1f} min "
+            f"({endurance.end_reason}), pack cut-off {cut}, bus {endurance.voltage_at_loss_v:.2f} V and "
+            f"SoC {endurance.soc_at_loss:.3f} when altitude was lost (paper: ~13 min, ~8 V)"
+        )
+    command = "sitl study paper" + (" --replica" if replica else "")
+    path = write_report(
+        Path(args.out),
+        results,
+        other,
+        zoom,
+        endurance,
+        stability,
+        t2,
+        t3,
+        command,
+        make_plots=not args.no_plots,
+    )
+    print(f"report {path}")
+    return 0
