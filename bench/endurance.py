@@ -13,6 +13,7 @@ The machine may be shared: repeat (``--repeat``) and compare ratios, not absolut
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -90,6 +91,15 @@ def parts(n: int = 20000) -> dict[str, float]:
         ),
         "sim.set_actuators": _per_call_us(lambda: sim.set_actuators(be._last.controls, True), n),
     }
+    # the hot path: compiled control ticks (sensors + HIL_STATE_QUATERNION + estimator + attitude/rate/
+    # mixer + actuators, physics between), as the scheduler runs them between the Python ticks
+    hot = []
+
+    def hot_ticks() -> None:
+        hot.append(be.run_ticks(sim.time_us, 4))
+
+    # up to 4 ticks per call (3 x 4 physics steps between); calls that hit the 50 Hz step run none
+    out["backend.run_ticks(n=4), compiled ticks (mean per call)"] = _per_call_us(hot_ticks, 2000)
     t0 = time.perf_counter()
     steps = 5000
     sched.run_until(sim.time_us + steps * 4000)
@@ -116,11 +126,15 @@ def main() -> int:
     if args.parts_only:
         return 0
     for k in range(args.repeat):
+        load = os.getloadavg()[0]
+        cpu0 = time.process_time()
         res = run_endurance(load_scenario("endurance"))
+        cpu = time.process_time() - cpu0
         rtf = res.sim_time_s / res.wall_s
         print(
             f"run {k + 1}: {res.sim_time_s:.1f} s simulated in {res.wall_s:.2f} s wall -> "
-            f"real-time factor {rtf:.0f}x (target {TARGET_RTF:.0f}x)"
+            f"real-time factor {rtf:.0f}x (target {TARGET_RTF:.0f}x); CPU {cpu:.2f} s -> "
+            f"{res.sim_time_s / cpu:.0f}x per CPU second; load average {load:.2f}"
         )
         if k == 0:
             print(format_report(res))

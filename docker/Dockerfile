@@ -17,7 +17,7 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1
 
-# Extra pip packages on top of the simulator, e.g. "mavsdk" for the mission runner of compose.yaml.
+# Extra pip packages on top of the simulator, e.g. "mavsdk-grpc" for the mission runner of compose.yaml.
 ARG EXTRA_PIP=""
 
 RUN useradd --create-home --uid 1000 --shell /usr/sbin/nologin sitl

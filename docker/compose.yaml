@@ -38,7 +38,7 @@ services:
       context: ..
       dockerfile: docker/Dockerfile
       args:
-        EXTRA_PIP: "mavsdk"
+        EXTRA_PIP: "mavsdk-grpc"  # the classic MAVSDK-Python API the example imports (mavsdk >= 4 is the native binding)
     image: quadsitl-mission:latest
     depends_on:
       - sitl

@@ -7,8 +7,12 @@ allowed range) and the command exits with status 2.
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from bridges.px4.cli import add_px4_arguments
@@ -63,6 +67,69 @@ def format_summary(scenario: Any, result: Any) -> str:
     return "\n".join(lines)
 
 
+def parse_set(items: Sequence[str] | None) -> dict[str, str]:
+    """``--set KEY=VALUE`` (repeatable) -> {dotted scenario path: text}; the text is read as a TOML
+    literal for non-string fields by :func:`sitl.scenario.apply_overrides`, which checks it."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ScenarioError([f"--set {item!r}: expected KEY=VALUE, e.g. payload.mass_kg=0.5"])
+        out[key.strip()] = value.strip()
+    return out
+
+
+def scenario_overrides(args: argparse.Namespace) -> dict[str, object]:
+    """The scenario overrides of ``sitl run`` / ``sitl fly`` / ``sitl endurance`` options:
+    ``--set`` first, then ``--airframe`` / ``--payload-kg`` (which win), seed and duration last."""
+    overrides: dict[str, object] = dict(parse_set(getattr(args, "set", None)))
+    if getattr(args, "airframe", None):
+        overrides["scenario.airframe"] = args.airframe
+    if getattr(args, "payload_kg", None) is not None:
+        overrides["payload.mass_kg"] = args.payload_kg
+    if getattr(args, "seed", None) is not None:
+        overrides["seed"] = args.seed
+    if getattr(args, "duration", None) is not None:
+        overrides["duration"] = args.duration
+    return overrides
+
+
+def _finite(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None  # strict JSON has no inf/nan
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    return x
+
+
+def run_json(scenario: Any, result: Any, **extra: Any) -> dict[str, Any]:
+    """The ``--json`` document of a run: ``Simulation.summary()`` keys (SI) plus ``wall_s``,
+    ``real_time_factor``, ``interrupted``, the scenario's name, seed and airframe, and ``extra``."""
+    doc: dict[str, Any] = {
+        "scenario": scenario.meta.name,
+        "seed": scenario.meta.seed,
+        "airframe": scenario.meta.airframe,
+        **result.summary,
+        "wall_s": result.wall_s,
+        "real_time_factor": result.real_time_factor,
+        "interrupted": bool(result.interrupted),
+    }
+    if getattr(result, "log_path", None) is not None:
+        doc["log"] = str(result.log_path)
+        doc["log_rows"] = result.log_rows
+    doc.update(extra)
+    return _finite(doc)
+
+
+def write_json(path: str | Path, doc: Mapping[str, Any]) -> None:
+    """Write ``doc`` as indented JSON (parents created)."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from bridges.mavlink import cli_serve  # MAVLink serving (issue 4): --serve/--mavlink/--mission/--instance
 
@@ -70,11 +137,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return cli_serve.serve(args)
     from sitl.runner import run_scenario  # imported late: it compiles the kernel
 
-    overrides: dict[str, object] = {}
-    if args.seed is not None:
-        overrides["seed"] = args.seed
-    if args.duration is not None:
-        overrides["duration"] = args.duration
+    overrides = scenario_overrides(args)
     px4 = getattr(args, "autopilot", None) == "px4"
     if px4 and args.duration is None:
         from bridges.px4.cli import PX4_RUN_DURATION_S
@@ -121,6 +184,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             tlog.close()
     if tlog is not None:
         print(f"tlog          {tlog.path} ({tlog.frames_written} frames)")
+    if getattr(args, "json", None):  # first: a closed stdout must not lose it
+        write_json(args.json, run_json(scenario, result))
     print(format_summary(scenario, result))
     for tap in taps:
         if getattr(tap, "path", None) is not None:
@@ -175,29 +240,83 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_endurance(args: argparse.Namespace) -> int:
-    from sitl.endurance import check_requirements, format_report, run_endurance, write_json
+def add_requirement_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--junit PATH`` and the ``--require-*`` limits of ``sitl endurance`` and ``sitl fly``."""
+    g = parser.add_argument_group("requirements (exit 1 with one line when one is not met)")
+    g.add_argument("--junit", metavar="PATH", help="JUnit XML report, one test case per requirement")
+    g.add_argument("--require-flight-time", type=float, metavar="MIN", help="flight time at least MIN [min]")
+    g.add_argument("--require-landing-soc", type=float, metavar="PCT", help="landing state of charge [%%]")
+    g.add_argument("--require-min-voltage", type=float, metavar="V", help="bus voltage never below V [V]")
+    g.add_argument(
+        "--max-impact", type=float, default=2.0, metavar="M_S", help="no crash: touchdown at most M_S (2.0)"
+    )
 
-    overrides: dict[str, object] = {}
-    if args.seed is not None:
-        overrides["seed"] = args.seed
-    if args.duration is not None:
-        overrides["duration"] = args.duration
-    result = run_endurance(load_scenario(args.scenario, overrides))
+
+def requirement_limits(args: argparse.Namespace) -> dict[str, float | None]:
+    """The ``standard_requirements`` keywords from :func:`add_requirement_arguments` options."""
+    return {
+        "flight_time_min": getattr(args, "require_flight_time", None),
+        "landing_soc_pct": getattr(args, "require_landing_soc", None),
+        "min_voltage_v": getattr(args, "require_min_voltage", None),
+        "max_impact_m_s": getattr(args, "max_impact", 2.0),
+    }
+
+
+def report_requirements(
+    args: argparse.Namespace, command: str, scenario: Any, requirements: list[Any], wall_s: float
+) -> int:
+    """Write ``--junit`` (when asked), print the one verdict line, return the exit status."""
+    from sitl.junit import write_junit
+    from sitl.requirements import exit_code_and_line
+
+    if getattr(args, "junit", None):
+        write_junit(
+            args.junit,
+            f"{command}.{scenario.meta.name}",
+            requirements,
+            wall_s,
+            properties={"scenario": scenario.meta.name, "seed": scenario.meta.seed,
+                        "airframe": scenario.meta.airframe},
+        )  # fmt: skip
+    code, line = exit_code_and_line(requirements)
+    gated = any(r.gated for r in requirements)
+    if code:
+        print(f"sitl {command}: {line}", file=sys.stderr)
+    elif gated:
+        print(f"requirements  {line}")
+    return code
+
+
+def _cmd_endurance(args: argparse.Namespace) -> int:
+    from sitl.endurance import format_report, requirements, run_endurance
+    from sitl.endurance import write_json as write_endurance_json
+
+    scenario = load_scenario(args.scenario, scenario_overrides(args))
+    result = run_endurance(scenario)
     print(format_report(result))
     if args.json:
-        write_json(result, args.json)
-    unmet = check_requirements(result, args.require_flight_time, args.require_landing_soc)
-    if unmet:
-        print(f"sitl endurance: requirement not met: {unmet}", file=sys.stderr)
-        return 1
-    return 0
+        write_endurance_json(result, args.json)
+    reqs = requirements(result, **requirement_limits(args))
+    return report_requirements(args, "endurance", scenario, reqs, result.wall_s)
 
 
 def _cmd_scenarios(_args: argparse.Namespace) -> int:
     for name, description in list_scenarios():
         print(f"{name:<16} {description}")
     return 0
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--set KEY=VALUE`` (repeatable), ``--airframe``, ``--payload-kg``: scenario overrides."""
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario field by its dotted path (repeatable), e.g. payload.mass_kg=0.5, "
+        "powertrain.battery=shepherd, wind.velocity_ned_m_s=[2,0,0]",
+    )
+    parser.add_argument("--airframe", metavar="NAME|PATH", help="override scenario.airframe (iris, paper)")
+    parser.add_argument("--payload-kg", type=float, metavar="KG", help="override payload.mass_kg [kg]")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -219,6 +338,10 @@ def build_parser() -> argparse.ArgumentParser:
     pace.add_argument("--realtime", action="store_true", help="pace the simulation at real time")
     pace.add_argument("--speedup", type=float, metavar="N", help="pace the simulation at N x real time")
     run.add_argument("--log", metavar="PATH", help="columnar log (.csv, or .parquet with pyarrow)")
+    run.add_argument(
+        "--json", metavar="PATH", help="write the summary as JSON (also on Ctrl-C: interrupted = true)"
+    )
+    add_scenario_arguments(run)
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument(
         "--autopilot",
@@ -260,8 +383,8 @@ def build_parser() -> argparse.ArgumentParser:
     endu.add_argument("--seed", type=int, help="override scenario.seed")
     endu.add_argument("--duration", type=float, help="cap on the simulated time [s]")
     endu.add_argument("--json", metavar="PATH", help="write the report as JSON")
-    endu.add_argument("--require-flight-time", type=float, metavar="MIN", help="exit 1 if shorter [min]")
-    endu.add_argument("--require-landing-soc", type=float, metavar="PCT", help="exit 1 if SoC lower [%%]")
+    add_scenario_arguments(endu)
+    add_requirement_arguments(endu)
     endu.set_defaults(func=_cmd_endurance)
     lst = sub.add_parser("scenarios", help="list the bundled scenarios")
     lst.set_defaults(func=_cmd_scenarios)
@@ -269,9 +392,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_keyboard_interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def install_stop_signals() -> None:
+    """Make SIGINT and SIGTERM end a run the way Ctrl-C does: summary printed, logs flushed.
+
+    A job started in the background by a non-interactive shell (CI runners, ``cmd &``) inherits
+    SIGINT as *ignored*, and Python then never raises KeyboardInterrupt; SIGTERM (``docker stop``,
+    CI time-outs) would kill without flushing. Only the main thread can install handlers.
+    """
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sitl`` console command."""
     args = build_parser().parse_args(argv)
+    install_stop_signals()
     try:
         return args.func(args)
     except (ScenarioError, AirframeError) as exc:

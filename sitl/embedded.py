@@ -26,7 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from powertrain.jit import njit
 from sitl.autopilot import Autopilot, AutopilotConfig, MissionItem, ParameterError, ParameterStore
+from sitl.autopilot.control import control_step
+from sitl.autopilot.estimator import attitude_rates_from_hsq
 from sitl.autopilot.types import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_RETURN_TO_LAUNCH,
@@ -34,11 +37,37 @@ from sitl.autopilot.types import (
     MAV_FRAME_LOCAL_NED,
     MAV_FRAME_MISSION,
 )
-from sitl.messages import HilActuatorControls, build_hil_state_quaternion, build_messages
+from sitl.messages import (
+    HSQ_SIZE,
+    HilActuatorControls,
+    build_messages,
+    hil_state_quaternion_into,
+    hil_state_quaternion_record,
+)
 from sitl.scenario import ScenarioError
+from sitl.simulation import throttle_command
 from vehicle.airframe import Airframe
-from vehicle.layout import MOTOR_MODELS, P_ESC_VREF, P_MOTOR_MODEL, R_KQ, R_KT1, R_KT2
+from vehicle.kernel import step_many
+from vehicle.layout import A_THROTTLE, MOTOR_MODELS, N_ROTORS, P_ESC_VREF, P_MOTOR_MODEL, R_KQ, R_KT1, R_KT2
 from vehicle.model import hover_point
+from vehicle.sensors import (
+    BATTERY,
+    GPS,
+    NOISE_PER_SAMPLE,
+    SS_K,
+    SS_NOISE_POS,
+    SS_PERIOD,
+    SV_TRUTH_ACCEL,
+    SV_TRUTH_ALT,
+    SV_TRUTH_IAS,
+    SV_TRUTH_LAT,
+    SV_TRUTH_LON,
+    SV_TRUTH_QUAT,
+    SV_TRUTH_RATES,
+    SV_TRUTH_TAS,
+    SV_TRUTH_VEL,
+    sense_state,
+)
 
 AUTOPILOT_KEYS = (
     "enabled",
@@ -206,6 +235,95 @@ def local_mission(
     return items
 
 
+@njit
+def hsq_from_sample_vector(t_us: int, sv: np.ndarray, hsq: np.ndarray) -> None:
+    """HIL_STATE_QUATERNION array record (``sitl.messages.HSQ_*``) from a sensor sample vector (``SV_*``).
+
+    The same as ``build_hil_state_quaternion(sample)`` of the SensorSample of ``sv``.
+    """
+    hil_state_quaternion_into(
+        hsq,
+        t_us,
+        sv[SV_TRUTH_QUAT : SV_TRUTH_QUAT + 4],
+        sv[SV_TRUTH_RATES : SV_TRUTH_RATES + 3],
+        sv[SV_TRUTH_LAT],
+        sv[SV_TRUTH_LON],
+        sv[SV_TRUTH_ALT],
+        sv[SV_TRUTH_VEL : SV_TRUTH_VEL + 3],
+        sv[SV_TRUTH_ACCEL : SV_TRUTH_ACCEL + 3],
+        sv[SV_TRUTH_TAS],
+        sv[SV_TRUTH_IAS],
+    )
+
+
+@njit
+def control_ticks(
+    n: int,
+    t_us: int,
+    tick_steps: int,
+    dt_us: int,
+    x: np.ndarray,
+    aux: np.ndarray,
+    p: np.ndarray,
+    rot: np.ndarray,
+    ocv_soc: np.ndarray,
+    ocv_v: np.ndarray,
+    tv: np.ndarray,
+    ss: np.ndarray,
+    sv: np.ndarray,
+    noise: np.ndarray,
+    hsq: np.ndarray,
+    failed: np.ndarray,
+    next_outer_us: int,
+    fly: bool,
+    idle: float,
+    yaw_rate_ff: float,
+    thrust: float,
+    q: np.ndarray,
+    rates: np.ndarray,
+    q_sp: np.ndarray,
+    rate_sp_in: np.ndarray,
+    g: np.ndarray,
+    st: np.ndarray,
+    alloc: np.ndarray,
+    dt: float,
+    motors: np.ndarray,
+) -> tuple[int, int]:
+    """Up to ``n`` backend ticks from ``t_us`` [µs], ``tick_steps`` physics steps between two of them.
+
+    One tick is what ``on_tick`` + ``apply_actuator_command`` do at a tick where the autopilot needs
+    no Python: sample the sensors (:func:`~vehicle.sensors.sense_state`), build the
+    HIL_STATE_QUATERNION array record, the autopilot's estimator and 250 Hz control step on it
+    (``Autopilot.control_tick_state``), the motor commands onto the actuators
+    (``Simulation.set_actuators``). It stops before a tick at which the autopilot's 50 Hz step is
+    due (``next_outer_us``), GPS or the battery monitor has a new reading (their records go to
+    Python), or the noise block could run short: then the physics has been advanced to that tick.
+    No physics after the n-th tick. Returns (ticks done, time [µs] of the simulation then).
+    """
+    per_gps = int(ss[SS_PERIOD + GPS])
+    per_bat = int(ss[SS_PERIOD + BATTERY])
+    done = 0
+    while done < n:
+        if t_us >= next_outer_us:
+            break
+        if t_us // per_gps != ss[SS_K + GPS] or t_us // per_bat != ss[SS_K + BATTERY]:
+            break
+        if ss[SS_NOISE_POS] + NOISE_PER_SAMPLE > noise.shape[0]:
+            break
+        if sense_state(t_us, x, aux, p, tv, ss, sv, noise):
+            break
+        hsq_from_sample_vector(t_us, sv, hsq)
+        attitude_rates_from_hsq(hsq, q, rates)
+        control_step(fly, idle, q, rates, q_sp, yaw_rate_ff, thrust, rate_sp_in, g, st, alloc, dt, motors)
+        for k in range(N_ROTORS):
+            aux[A_THROTTLE + k] = throttle_command(motors[k], failed[k])
+        done += 1
+        if done == n:
+            break
+        t_us = step_many(x, aux, p, rot, ocv_soc, ocv_v, t_us, dt_us, tick_steps)
+    return done, t_us
+
+
 class EmbeddedAutopilotBackend:
     """Backend protocol (docs/ARCHITECTURE.md): the embedded autopilot flying a Simulation."""
 
@@ -228,6 +346,7 @@ class EmbeddedAutopilotBackend:
         self.table = table
         self.rate_hz = self.config.control_rate_hz  # runner Backend protocol
         self._last: HilActuatorControls | None = None
+        self._hsq = np.zeros(HSQ_SIZE)  # HIL_STATE_QUATERNION array record of the compiled ticks
         self._script_done = False
         self.events: list[tuple[int, int, str]] = []  # (time_us, severity, text), kept for reports
         self.keep_events = True
@@ -246,7 +365,9 @@ class EmbeddedAutopilotBackend:
         """Sample the sensors, build the messages, run the autopilot (the runner applies the command)."""
         sample = sim.sample_sensors()
         hil_sensor, hil_gps, battery = build_messages(sample)
-        hsq = build_hil_state_quaternion(sample)
+        # = build_hil_state_quaternion(sample), from the sample's vector in one compiled call
+        hsq_from_sample_vector(sample.time_us, sim.sensors.values, self._hsq)
+        hsq = hil_state_quaternion_record(self._hsq)
         ap = self.autopilot
         cmd = ap.update(time_us, hil_sensor, hil_gps, hsq, battery)
         if not self._script_done:
@@ -258,6 +379,50 @@ class EmbeddedAutopilotBackend:
 
     def actuator_command(self) -> HilActuatorControls | None:
         return self._last
+
+    def run_ticks(self, time_us: int, n: int) -> int:
+        """The scheduler's hot path: up to ``n`` ticks at ``rate_hz`` from ``time_us``, physics between.
+
+        Each tick equals ``on_tick`` followed by the runner's ``apply_actuator_command``, with the
+        physics steps between the ticks (:func:`control_ticks`, one compiled call); the HIL_SENSOR,
+        HIL_GPS and BATTERY_STATUS records are not built at these ticks (the autopilot's estimator
+        reads HIL_STATE_QUATERNION only, and ticks with new GPS or battery readings run in Python).
+        Returns the ticks done (0 when the next tick needs Python: script pending, 50 Hz step due).
+        """
+        sim = self.sim
+        if not self._script_done or self._last is None or n <= 0 or sim.time_us != time_us:
+            return 0
+        ap = self.autopilot
+        state = ap.control_tick_state()
+        if state is None or time_us >= state[0]:  # the 50 Hz step is due: Python
+            return 0
+        sensors = sim.sensors
+        noise = sensors.ensure_noise(NOISE_PER_SAMPLE * n)
+        steps = 1_000_000 // self.rate_hz // sim.physics_dt_us
+        done, t_end = control_ticks(
+            n,
+            time_us,
+            steps,
+            sim.physics_dt_us,
+            sim.x,
+            sim.aux,
+            sim.p,
+            sim.rot,
+            sim.ocv_soc,
+            sim.ocv_v,
+            sensors._tv,
+            sensors.state,
+            sensors.values,
+            noise,
+            self._hsq,
+            np.array(sim.motor_failed, dtype=np.bool_),
+            *state,
+        )
+        sim.time_us = t_end
+        if done:
+            last_us = time_us + (done - 1) * steps * sim.physics_dt_us
+            ap.finish_control_ticks(last_us, hil_state_quaternion_record(self._hsq))
+        return done
 
     # --- the scenario's script
     def _script(self, time_us: int) -> None:

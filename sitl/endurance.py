@@ -22,6 +22,13 @@ from typing import Any
 from sitl.autopilot.battery import WARNING_NAMES
 from sitl.autopilot.types import MAIN_AUTO, SUB_LAND, SUB_RTL
 from sitl.embedded import EmbeddedAutopilotBackend
+from sitl.requirements import (
+    DEFAULT_MAX_IMPACT_M_S,
+    Requirement,
+    annotate_unmet,
+    exit_code_and_line,
+    standard_requirements,
+)
 from sitl.runner import backend_task
 from sitl.scenario import Scenario
 from sitl.scheduler import Scheduler
@@ -54,6 +61,8 @@ class EnduranceResult:
     final_soc: float
     remaining_at_touchdown_pct: float | None
     events: list[tuple[float, int, str]] = field(default_factory=list)
+    impact_speed_m_s: float | None = None  # hardest touchdown [m/s]; None: never touched down
+    battery_cut_off: bool = False  # the pack's protection cut the motors off
     wall_s: float = 0.0  # not part of the JSON (not reproducible)
 
     def to_dict(self) -> dict[str, Any]:
@@ -161,6 +170,8 @@ def run_endurance(scenario: Scenario) -> EnduranceResult:
         final_soc=r(s["final_soc"]),
         remaining_at_touchdown_pct=r(mon.rem_td, 3),
         events=[(round(t * 1e-6, 6), sev, text) for t, sev, text in backend.events],
+        impact_speed_m_s=r(s["impact_speed_m_s"]),
+        battery_cut_off=bool(s["battery_cut_off"]),
         wall_s=wall,
     )
 
@@ -190,27 +201,36 @@ def format_report(res: EnduranceResult) -> str:
     return "\n".join(lines)
 
 
+def requirements(
+    res: EnduranceResult,
+    flight_time_min: float | None = None,
+    landing_soc_pct: float | None = None,
+    min_voltage_v: float | None = None,
+    max_impact_m_s: float | None = DEFAULT_MAX_IMPACT_M_S,
+) -> list[Requirement]:
+    """The standard requirements (:mod:`sitl.requirements`) of an endurance flight.
+
+    An unmet requirement's reason also names how the flight ended ("no touchdown: duration
+    reached"), so that the one line of ``exit_code_and_line`` says why.
+    """
+    reqs = standard_requirements(
+        res.to_dict(),
+        flight_time_min=flight_time_min,
+        landing_soc_pct=landing_soc_pct,
+        min_voltage_v=min_voltage_v,
+        max_impact_m_s=max_impact_m_s,
+    )
+    ended = res.end_reason if res.touchdown_time_s is not None else f"no touchdown: {res.end_reason}"
+    return annotate_unmet(reqs, ended)
+
+
 def check_requirements(
     res: EnduranceResult, flight_time_min: float | None, landing_soc_pct: float | None
 ) -> str:
-    """The first unmet requirement as one line, or '' when all are met."""
-    if flight_time_min is not None and res.flight_time_s < flight_time_min * 60.0:
-        return (
-            f"flight time {res.flight_time_s / 60:.2f} min is below the required {flight_time_min:g} min "
-            f"({res.end_reason})"
-        )
-    if landing_soc_pct is not None:
-        if res.soc_at_touchdown is None:
-            return (
-                f"no touchdown, so no landing state of charge ({res.end_reason}); "
-                f"required {landing_soc_pct:g} %"
-            )
-        if 100.0 * res.soc_at_touchdown < landing_soc_pct:
-            return (
-                f"state of charge at touchdown {100 * res.soc_at_touchdown:.2f} % is below the required "
-                f"{landing_soc_pct:g} %"
-            )
-    return ""
+    """The unmet requirements as one line ("" when all are met): :func:`requirements` through
+    :func:`sitl.requirements.exit_code_and_line` (kept for callers of the first version)."""
+    code, line = exit_code_and_line(requirements(res, flight_time_min, landing_soc_pct, max_impact_m_s=None))
+    return line.removeprefix("requirement not met: ") if code else ""
 
 
 def write_json(res: EnduranceResult, path: str | Path) -> None:

@@ -15,6 +15,12 @@ becomes wire units for these messages (mavlink common.xml):
 
 This module must not import ``vehicle`` (the embedded autopilot imports it); the builders take any
 object with the attributes of ``vehicle.sensors.SensorSample``.
+
+HIL_STATE_QUATERNION also has an array form (``HSQ_*`` indices into a float64 array, integers exactly
+representable) for compiled callers: :func:`hil_state_quaternion_into` is the one conversion to wire
+units (``build_hil_state_quaternion`` goes through it too), and :func:`hil_state_quaternion_record`
+turns the array into the record. The embedded backend's compiled control ticks pass the array record
+to the autopilot (``sitl/embedded.py``).
 """
 
 from __future__ import annotations
@@ -22,6 +28,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
+
+from sitl.jit import njit
 
 STANDARD_GRAVITY = 9.80665  # [m/s^2] for m/s^2 -> mG (duplicated from vehicle.world: layering)
 
@@ -154,6 +164,27 @@ class HilActuatorControls:
     flags: int  # HIL_ACTUATOR_CONTROLS_FLAGS (1 = lockstep)
 
 
+# HIL_STATE_QUATERNION as a float64 array (compiled callers); the field order of the record
+HSQ_TIME_USEC = 0
+HSQ_ATTITUDE_QUATERNION = 1  # 4
+HSQ_ROLLSPEED = 5
+HSQ_PITCHSPEED = 6
+HSQ_YAWSPEED = 7
+HSQ_LAT = 8
+HSQ_LON = 9
+HSQ_ALT = 10
+HSQ_VX = 11
+HSQ_VY = 12
+HSQ_VZ = 13
+HSQ_IND_AIRSPEED = 14
+HSQ_TRUE_AIRSPEED = 15
+HSQ_XACC = 16
+HSQ_YACC = 17
+HSQ_ZACC = 18
+HSQ_SIZE = 19
+
+
+@njit
 def _clamp_int(value: float, lo: int, hi: int) -> int:
     """round(value) clamped to lo..hi."""
     v = round(value)
@@ -218,30 +249,79 @@ def build_hil_gps(sample: Any) -> HilGps | None:
     )
 
 
+@njit
+def hil_state_quaternion_into(
+    rec: np.ndarray,
+    time_us: int,
+    q: np.ndarray,
+    rates_frd_rad_s: np.ndarray,
+    lat_deg: float,
+    lon_deg: float,
+    alt_m: float,
+    vel_ned_m_s: np.ndarray,
+    accel_frd_m_s2: np.ndarray,
+    true_airspeed_m_s: float,
+    ind_airspeed_m_s: float,
+) -> None:
+    """HIL_STATE_QUATERNION in wire units into the array record ``rec`` (``HSQ_*``), from truth in SI."""
+    to_mg = 1000.0 / STANDARD_GRAVITY
+    rec[HSQ_TIME_USEC] = time_us
+    for i in range(4):
+        rec[HSQ_ATTITUDE_QUATERNION + i] = q[i]
+    rec[HSQ_ROLLSPEED] = rates_frd_rad_s[0]
+    rec[HSQ_PITCHSPEED] = rates_frd_rad_s[1]
+    rec[HSQ_YAWSPEED] = rates_frd_rad_s[2]
+    rec[HSQ_LAT] = round(lat_deg * 1e7)
+    rec[HSQ_LON] = round(lon_deg * 1e7)
+    rec[HSQ_ALT] = round(alt_m * 1000.0)
+    for i in range(3):
+        rec[HSQ_VX + i] = _clamp_int(vel_ned_m_s[i] * 100.0, INT16_MIN, INT16_MAX)
+    rec[HSQ_IND_AIRSPEED] = _clamp_int(ind_airspeed_m_s * 100.0, 0, UINT16_MAX)
+    rec[HSQ_TRUE_AIRSPEED] = _clamp_int(true_airspeed_m_s * 100.0, 0, UINT16_MAX)
+    for i in range(3):
+        rec[HSQ_XACC + i] = _clamp_int(accel_frd_m_s2[i] * to_mg, INT16_MIN, INT16_MAX)
+
+
+def hil_state_quaternion_record(rec: np.ndarray) -> HilStateQuaternion:
+    """The HilStateQuaternion record of an array record (``HSQ_*``)."""
+    v = rec.tolist()
+    return HilStateQuaternion(
+        int(v[HSQ_TIME_USEC]),
+        v[HSQ_ATTITUDE_QUATERNION : HSQ_ATTITUDE_QUATERNION + 4],
+        v[HSQ_ROLLSPEED],
+        v[HSQ_PITCHSPEED],
+        v[HSQ_YAWSPEED],
+        int(v[HSQ_LAT]),
+        int(v[HSQ_LON]),
+        int(v[HSQ_ALT]),
+        int(v[HSQ_VX]),
+        int(v[HSQ_VY]),
+        int(v[HSQ_VZ]),
+        int(v[HSQ_IND_AIRSPEED]),
+        int(v[HSQ_TRUE_AIRSPEED]),
+        int(v[HSQ_XACC]),
+        int(v[HSQ_YACC]),
+        int(v[HSQ_ZACC]),
+    )
+
+
 def build_hil_state_quaternion(sample: Any) -> HilStateQuaternion:
     """HIL_STATE_QUATERNION from the noise-free truth fields of a SensorSample."""
-    vx, vy, vz = sample.truth_vel_ned_m_s.tolist()
-    fx, fy, fz = sample.truth_accel_frd_m_s2.tolist()
-    p, q, r = sample.truth_rates_frd_rad_s.tolist()
-    to_mg = 1000.0 / STANDARD_GRAVITY
-    return HilStateQuaternion(
-        time_usec=sample.time_us,
-        attitude_quaternion=sample.truth_quaternion_wxyz.tolist(),
-        rollspeed=p,
-        pitchspeed=q,
-        yawspeed=r,
-        lat=round(sample.truth_lat_deg * 1e7),
-        lon=round(sample.truth_lon_deg * 1e7),
-        alt=round(sample.truth_alt_m * 1000.0),
-        vx=_clamp_int(vx * 100.0, INT16_MIN, INT16_MAX),
-        vy=_clamp_int(vy * 100.0, INT16_MIN, INT16_MAX),
-        vz=_clamp_int(vz * 100.0, INT16_MIN, INT16_MAX),
-        ind_airspeed=_clamp_int(sample.truth_ind_airspeed_m_s * 100.0, 0, UINT16_MAX),
-        true_airspeed=_clamp_int(sample.truth_true_airspeed_m_s * 100.0, 0, UINT16_MAX),
-        xacc=_clamp_int(fx * to_mg, INT16_MIN, INT16_MAX),
-        yacc=_clamp_int(fy * to_mg, INT16_MIN, INT16_MAX),
-        zacc=_clamp_int(fz * to_mg, INT16_MIN, INT16_MAX),
+    rec = np.empty(HSQ_SIZE)
+    hil_state_quaternion_into(
+        rec,
+        sample.time_us,
+        np.asarray(sample.truth_quaternion_wxyz, dtype=np.float64),
+        np.asarray(sample.truth_rates_frd_rad_s, dtype=np.float64),
+        float(sample.truth_lat_deg),
+        float(sample.truth_lon_deg),
+        float(sample.truth_alt_m),
+        np.asarray(sample.truth_vel_ned_m_s, dtype=np.float64),
+        np.asarray(sample.truth_accel_frd_m_s2, dtype=np.float64),
+        float(sample.truth_true_airspeed_m_s),
+        float(sample.truth_ind_airspeed_m_s),
     )
+    return hil_state_quaternion_record(rec)
 
 
 def _charge_state(remaining_pct: float, cut_off: bool) -> int:

@@ -65,6 +65,13 @@ Where the simulator's own flags go: :func:`mavlink_args` (the MAVLink URL flags,
 udpout://127.0.0.1:PORT`` twice) and :func:`summary_args` (``--json PATH``, used as soon as
 ``sitl run`` has it; until then the printed summary is parsed by :func:`parse_summary`). Both look
 at ``sitl.cli.build_parser()``, so nothing here has to change when flags land.
+
+A served run's summary (``--json``) also has ``flight_time_s`` (takeoff to touchdown),
+``landing_soc`` (state of charge at the last touchdown; ``None`` when it never landed, which
+fails a landing-SoC requirement as "not measured") and ``flight_end`` ("landed", "never took
+off", "still flying at t = ..."), so ``assert_requirements`` judges the flight, not the idle end.
+Wait for the vehicle to be flying before ``stop()``: its first heartbeat comes from the link's I/O
+thread before the simulation has stepped (a stream message with ``time_boot_ms > 0`` proves it).
 """
 
 from __future__ import annotations
@@ -297,9 +304,12 @@ class SitlResult:
     def requirements(self, **limits: float | None) -> list[Any]:
         """The standard requirements of this flight (see ``sitl.requirements.standard_requirements``;
         keywords ``flight_time_min``, ``landing_soc_pct``, ``min_voltage_v``, ``max_impact_m_s``)."""
-        from sitl.requirements import standard_requirements
+        from sitl.requirements import annotate_unmet, standard_requirements
 
-        return standard_requirements(self.summary, **limits)
+        # a served run's summary says how the flight ended ("never took off", "landed", ...)
+        return annotate_unmet(
+            standard_requirements(self.summary, **limits), str(self.summary.get("flight_end", ""))
+        )
 
     def assert_requirements(self, **limits: float | None) -> None:
         """Fail the test with the one-line reason when a requirement is not met."""

@@ -26,6 +26,8 @@ force_fail=False)``
 max_impact_m_s=DEFAULT_MAX_IMPACT_M_S) -> list[Requirement]``
     the four standard cases from a run summary: ``Simulation.summary()`` or
     ``sitl.endurance.EnduranceResult.to_dict()`` keys (see the function's docstring)
+``annotate_unmet(requirements, detail) -> list[Requirement]``
+    the same list with ``detail`` (e.g. how the flight ended) appended to each unmet reason
 ``exit_code_and_line(requirements) -> tuple[int, str]``
     ``(0, "all 4 requirements met")`` or ``(EXIT_REQUIREMENT_NOT_MET, "requirement not met: ...")``
     with every unmet requirement's reason joined by ``"; "`` on one line. A command prints the line
@@ -48,6 +50,7 @@ __all__ = [
     "DEFAULT_MAX_IMPACT_M_S",
     "EXIT_REQUIREMENT_NOT_MET",
     "Requirement",
+    "annotate_unmet",
     "exit_code_and_line",
     "flight_time",
     "landing_soc",
@@ -293,6 +296,15 @@ def standard_requirements(
         landing_soc(soc, landing_soc_pct),
         min_voltage(volts, min_voltage_v),
         crash,
+    ]
+
+
+def annotate_unmet(requirements: Iterable[Requirement], detail: str) -> list[Requirement]:
+    """The requirements with ``detail`` (how the flight ended, say) added to the unmet ones' reasons."""
+    if not detail:
+        return list(requirements)
+    return [
+        r if r.met else replace(r, detail="; ".join(d for d in (r.detail, detail) if d)) for r in requirements
     ]
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from bridges.logs.columnar import AUTOPILOT_COLUMNS, ColumnarLog, FlightState, flight_values, row_from_truth
+from bridges.logs.columnar import AUTOPILOT_COLUMNS, ColumnarLog, FlightState
 from sitl.clock import Pacer, speed_factor
 from sitl.embedded import EmbeddedAutopilotBackend, autopilot_enabled
 from sitl.messages import HilActuatorControls
@@ -97,7 +97,11 @@ def apply_actuator_command(sim: Simulation, cmd: HilActuatorControls) -> None:
 
 
 def backend_task(backend: Backend, sim: Simulation) -> Callable[[int], None]:
-    """The scheduler task of a backend: tick it, then apply its actuator command (if any yet)."""
+    """The scheduler task of a backend: tick it, then apply its actuator command (if any yet).
+
+    A backend with ``run_ticks(time_us, n)`` (the embedded autopilot) gets it passed on as the task's
+    hot path (``sitl.scheduler``: it runs several ticks, physics included, in one compiled call).
+    """
 
     def tick(time_us: int) -> None:
         backend.on_tick(time_us, sim)
@@ -105,6 +109,9 @@ def backend_task(backend: Backend, sim: Simulation) -> Callable[[int], None]:
         if cmd is not None:
             apply_actuator_command(sim, cmd)
 
+    run_ticks = getattr(backend, "run_ticks", None)
+    if run_ticks is not None:
+        tick.run_ticks = run_ticks  # type: ignore[attr-defined]
     return tick
 
 
@@ -188,6 +195,8 @@ def run_scenario(
     :meth:`~Backend.actuator_command` is applied after every tick, and it is stopped in the ``finally``.
     """
     sim = Simulation(scenario)
+    if flight_state is None and backend is not None and callable(getattr(backend, "flight_state", None)):
+        flight_state = backend.flight_state  # e.g. the PX4 bridge: armed, link state
     if backend is None and autopilot_enabled(scenario):  # a non-empty [autopilot] table: embedded autopilot
         backend = EmbeddedAutopilotBackend(sim)
     sched = Scheduler(sim)
@@ -197,7 +206,9 @@ def run_scenario(
     path = log_path if log_path is not None else scenario.log.path
     log = ColumnarLog(path, extra_columns=AUTOPILOT_COLUMNS if flight_state else ()) if path else None
     taps = list(taps or [])
-    telemetry = Telemetry([log, *taps])  # noqa: F841  (the flyer's integration calls log_event)
+    telemetry = Telemetry([log, *taps])  # the flyer's integration calls log_event
+    if backend is not None and hasattr(backend, "telemetry"):
+        backend.telemetry = telemetry  # a backend with events of its own (the PX4 bridge)
 
     pl = scenario.payload
     if pl.mass_kg > 0.0:
@@ -215,16 +226,8 @@ def run_scenario(
     sched.every(WIND_RATE_HZ, lambda _t: sim.update_wind(1.0 / WIND_RATE_HZ), "wind")
     if backend is None:  # a backend samples the sensors itself (once per tick: the flags are per sample)
         sched.every(SENSOR_RATE_HZ, lambda _t: sim.sample_sensors(), "sensors")
-    if log is not None:
-
-        def write_row(_t: int) -> None:
-            e = sim.energies()
-            row = row_from_truth(sim.truth(), sim.aux_throttle(), e["motor_input_j"], e["loads_j"])
-            if flight_state is not None:
-                row.extend(flight_values(flight_state()))
-            log.write(row)
-
-        sched.every(scenario.log.rate_hz, write_row, "log")
+    if log is not None:  # copies into numpy blocks, formatted a block at a time (bench/taps.py)
+        sched.every(scenario.log.rate_hz, log.sampler(sim, flight_state), "log")
     for rate, fn in extra_tasks or []:
         sched.every(rate, fn)
     for tap in taps:

@@ -4,6 +4,15 @@ The scheduler asks the simulation to advance exactly to the next tick at which s
 in one compiled call, then fires the due tasks in registration order. Rates are exact: a task's
 period is an integer number of physics ticks (a rate that does not divide the physics rate is an
 error), and its next firing is counted in ticks, so nothing drifts.
+
+Hot tasks: a periodic task whose function has a ``run_ticks(time_us, n) -> int`` attribute (the
+embedded autopilot's backend task, see ``sitl.runner.backend_task``) may run its own firings: when it
+is the only task due at a tick, the scheduler asks it for up to ``n`` firings in a row, as many as fit
+before the next firing of any other task (and the end). ``run_ticks`` must do exactly what ``n`` calls
+of the function with the physics steps between them would do, advancing the simulation itself, and
+may stop early (it returns how many it did; the scheduler then fires the task normally). So the
+other tasks keep their rates and order; ``should_stop`` is evaluated after each firing of the other
+tasks and after each such run (a condition on the vehicle state alone is seen at that granularity).
 """
 
 from __future__ import annotations
@@ -26,6 +35,7 @@ class _Task:
     period_ticks: int  # 0 = one-shot
     next_tick: int
     fn: Callable[[int], None]
+    run_ticks: Callable[[int, int], int] | None = None  # hot task: runs n firings itself
 
 
 class Scheduler:
@@ -48,7 +58,7 @@ class Scheduler:
                 f"task {name or fn!r}: rate {rate_hz} Hz is not an integer divisor of the physics rate "
                 f"{physics_rate} Hz"
             )
-        self._tasks.append(_Task(name, int(round(ticks)), self._tick(), fn))
+        self._tasks.append(_Task(name, int(round(ticks)), self._tick(), fn, getattr(fn, "run_ticks", None)))
 
     def at(self, time_us: int, fn: Callable[[int], None], name: str = "") -> None:
         """Call ``fn(time_us)`` once when the simulation reaches ``time_us`` (rounded up to a tick)."""
@@ -57,12 +67,15 @@ class Scheduler:
 
     def run_until(self, end_us: int, should_stop: Callable[[], bool] | None = None) -> None:
         """Advance the simulation to ``end_us`` [µs], firing due tasks; ``should_stop`` ends it early."""
-        end_tick = end_us // self.sim.physics_dt_us
+        sim = self.sim
+        dt = sim.physics_dt_us
+        end_tick = end_us // dt
         while True:
-            now = self._tick()
+            now = sim.time_us // dt
+            now = self._run_hot(now, end_tick)
             for task in list(self._tasks):
                 if task.next_tick <= now:
-                    task.fn(self.sim.time_us)
+                    task.fn(sim.time_us)
                     if task.period_ticks:
                         task.next_tick = now + task.period_ticks
                     else:
@@ -70,4 +83,36 @@ class Scheduler:
             if now >= end_tick or (should_stop is not None and should_stop()):
                 return
             nxt = min((t.next_tick for t in self._tasks), default=end_tick)
-            self.sim.step(max(1, min(nxt, end_tick) - now))
+            sim.step(max(1, min(nxt, end_tick) - now))
+
+    def _run_hot(self, now: int, end_tick: int) -> int:
+        """If the first task due at tick ``now`` is hot, let it run its firings; returns the tick then.
+
+        Its firings are at ``now + k * period`` before any earlier-registered task is due and up to the
+        next firing of a later-registered task (it fires first at a shared tick) or the end.
+        """
+        hot = None
+        before = after = end_tick
+        for task in self._tasks:
+            if hot is None:
+                if task.next_tick <= now:
+                    if task.run_ticks is None or task.period_ticks == 0:
+                        return now
+                    hot = task
+                elif task.next_tick <= before:
+                    before = task.next_tick - 1
+            elif task.next_tick < after:
+                after = task.next_tick
+        if hot is None:
+            return now
+        last = before if before < after else after
+        if last < now:
+            return now
+        n = (last - now) // hot.period_ticks + 1
+        done = hot.run_ticks(self.sim.time_us, n)
+        if done == 0:
+            return now
+        now = self.sim.time_us // self.sim.physics_dt_us
+        # all n done: the last firing was at `now`; else the next one is due at `now`
+        hot.next_tick = now + hot.period_ticks if done == n else now
+        return now

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from powertrain.battery import state_of_charge
+from powertrain.jit import njit
 from sitl.scenario import Scenario
 from vehicle.airframe import Airframe, load_airframe
 from vehicle.kernel import step_many
@@ -96,6 +97,13 @@ def model_choice(scenario: Scenario, airframe: Airframe) -> ModelChoice:
     )
 
 
+@njit
+def throttle_command(command: float, failed: bool) -> float:
+    """The motor command [0..1] in force for a commanded value (clamped; NaN -> 0; 0 for a failed motor)."""
+    c = 0.0 if failed else command
+    return 0.0 if not c > 0.0 else (1.0 if c > 1.0 else c)
+
+
 class Simulation:
     """A simulated vehicle: physics, powertrain and sensors at one integer-µs clock."""
 
@@ -129,9 +137,9 @@ class Simulation:
     # --- inputs ---------------------------------------------------------------------------------
     def set_actuators(self, controls: Any, armed: bool) -> None:
         """Motor commands 0..1 in PX4 order (index 0 front-right ...) and the arming state."""
+        aux, failed = self.aux, self.motor_failed
         for k in range(N_ROTORS):
-            c = 0.0 if self.motor_failed[k] else float(controls[k])
-            self.aux[A_THROTTLE + k] = 0.0 if not c > 0.0 else (1.0 if c > 1.0 else c)
+            aux[A_THROTTLE + k] = throttle_command(float(controls[k]), failed[k])
         self.armed = bool(armed)
         self.p[P_ARMED] = 1.0 if armed else 0.0
 
@@ -151,8 +159,7 @@ class Simulation:
         """
         cap = float(self.p[P_BAT_CAP])
         self.x[X_CHARGE] = (float(self.p[P_BAT_SOC0]) - soc) * cap
-        if hasattr(self.sensors, "_bat_consumed_c"):
-            self.sensors._bat_consumed_c = (1.0 - soc) * cap
+        self.sensors.consumed_charge_c = (1.0 - soc) * cap
 
     def aux_throttle(self) -> np.ndarray:
         """The motor commands [0..1] in force, PX4 order (a copy)."""
@@ -228,8 +235,12 @@ class Simulation:
         )
 
     def sample_sensors(self) -> SensorSample:
-        """Sensor readings due at the current time (noise from the scenario's seeded generator)."""
-        return self.sensors.sample(self.truth())
+        """Sensor readings due at the current time (noise from the scenario's seeded generator).
+
+        The compiled sensor model reads the kernel arrays directly (no :meth:`truth` snapshot); the
+        result equals ``self.sensors.sample(self.truth())``.
+        """
+        return self.sensors.sample_state(self.time_us, self.x, self.aux, self.p)
 
     def energies(self) -> dict[str, Any]:
         """Energy bookkeeping [J] since the start, per component and per motor."""

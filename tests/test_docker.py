@@ -176,7 +176,8 @@ def test_compose_has_the_simulator_and_the_mission_runner(compose: dict) -> None
         build = svc["build"]
         assert (COMPOSE.parent / build["context"] / build["dockerfile"]).resolve() == DOCKERFILE
     assert services["mission"]["depends_on"] == ["sitl"]
-    assert services["mission"]["build"]["args"]["EXTRA_PIP"].split() == ["mavsdk"]
+    # the classic MAVSDK-Python API (what the example imports) ships as mavsdk-grpc since 4.0
+    assert services["mission"]["build"]["args"]["EXTRA_PIP"].split() == ["mavsdk-grpc"]
 
 
 def test_compose_sitl_command_is_a_valid_invocation(compose: dict) -> None:
@@ -247,8 +248,8 @@ def test_mission_runner_flies_the_example_against_the_simulator(compose: dict) -
     script, url, *_ = mission["command"]
     assert script == f"{IMAGE_ROOT}/{MISSION_SCRIPT}"
     local = ROOT / MISSION_SCRIPT
-    if local.exists():  # the examples land with issue 7's other parts; until then the path is checked
-        assert "mavsdk" in local.read_text(encoding="utf-8")
+    # the script imports the package the image installs (EXTRA_PIP mavsdk-grpc -> mavsdk_grpc)
+    assert "from mavsdk_grpc import System" in local.read_text(encoding="utf-8")
     m = re.fullmatch(r"(udpout|udp|tcp)://([\w.-]+):(\d+)", url)
     assert m, url
     assert m[2] == "sitl", "the mission runner reaches the simulator by its service name"

@@ -41,12 +41,12 @@ def test_endurance_cli_json_and_requirements(tmp_path, capsys):
     rc = main(["endurance", str(path), "--json", str(out), "--require-flight-time", "10"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1
-    assert len(err) == 1 and "flight time" in err[0] and "below the required 10 min" in err[0]
+    assert len(err) == 1 and "flight time" in err[0] and "< required 10.0 min (short by" in err[0]
     data = json.loads(out.read_text())
     assert data["end_reason"] == "landed and disarmed" and data["flight_time_s"] > 30.0
     rc = main(["endurance", str(path), "--require-flight-time", "0.5", "--require-landing-soc", "50"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 1 and len(err) == 1 and "state of charge at touchdown" in err[0]
+    assert rc == 1 and len(err) == 1 and "landing state of charge" in err[0]
     rc = main(["endurance", str(path), "--require-flight-time", "0.5", "--require-landing-soc", "5"])
     assert rc == 0
 

@@ -215,10 +215,17 @@ def test_served(sitl):
     try:
         hb = conn.wait_heartbeat(timeout=60)  # the vehicle sends first, to this test's port
         assert hb is not None and conn.target_system == 1
+        # The first heartbeat comes from the link's I/O thread as soon as the links open, before the
+        # simulation has stepped: stopping on it can end the run at sim time 0 (the flaky failure
+        # under load). A stream message stamped after t = 0 proves the physics is running.
+        after_t0 = "ATTITUDE.time_boot_ms > 0"
+        att = conn.recv_match(type="ATTITUDE", condition=after_t0, blocking=True, timeout=60)
+        assert att is not None, "no ATTITUDE after t = 0 within 60 s"
     finally:
         conn.close()
     result = sitl.stop()
-    assert result.interrupted and result.sim_time_s > 0.0
+    assert result.source == "json"  # `sitl run --mavlink --json` wrote it, also on Ctrl-C
+    assert result.interrupted and result.sim_time_s >= att.time_boot_ms / 1000.0 > 0.0
     assert result.impact_speed_m_s is None
 """
 
@@ -358,7 +365,17 @@ def test_free_udp_ports_are_distinct_and_bindable() -> None:
 
 
 def test_stop_process_interrupts_then_kills() -> None:
-    polite = subprocess.Popen([sys.executable, "-c", "import time\ntime.sleep(60)"])
+    # the polite child restores Python's Ctrl-C handler itself: under a background shell job
+    # (a CI runner) SIGINT arrives ignored, exactly as `sitl` handles it in install_stop_signals()
+    polite = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import signal, sys, time\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+            "print('ready', flush=True)\ntime.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+    )
     stubborn = subprocess.Popen(
         [
             sys.executable,
@@ -370,7 +387,7 @@ def test_stop_process_interrupts_then_kills() -> None:
     )
     try:
         assert stubborn.stdout is not None and stubborn.stdout.readline() == b"ready\n"
-        time.sleep(0.2)  # the polite one has its KeyboardInterrupt handler by now
+        assert polite.stdout is not None and polite.stdout.readline() == b"ready\n"
         assert stop_process(polite, grace_s=10.0) == "interrupted"
         t0 = time.monotonic()
         assert stop_process(stubborn, grace_s=0.5) == "killed"
@@ -381,5 +398,6 @@ def test_stop_process_interrupts_then_kills() -> None:
             if p.poll() is None:
                 p.kill()
                 p.wait()
-        if stubborn.stdout is not None:
-            stubborn.stdout.close()
+        for p in (polite, stubborn):
+            if p.stdout is not None:
+                p.stdout.close()

@@ -102,6 +102,7 @@ def test_workflow_installs_and_runs_with_real_options(workflow: dict) -> None:
 
 def _run_example(pytester: pytest.Pytester, workflow: dict) -> tuple[pytest.RunResult, Path]:
     shutil.copy(EXAMPLE_TEST, pytester.path / EXAMPLE_TEST.name)
+    shutil.copy(EXAMPLE_TEST.with_name("square.waypoints"), pytester.path / "square.waypoints")
     args = [a for a in _pytest_step(_steps(workflow)) if a.startswith("--")]
     result = pytester.runpytest_inprocess("-p", "no:cacheprovider", *args)
     return result, pytester.path
@@ -124,7 +125,9 @@ def test_example_user_test_passes_with_the_workflow_options(
     assert root.find("testsuite").get("failures") == "0"
     (summary,) = (where / "reports" / "sitl").glob("*/summary.json")
     data = json.loads(summary.read_text())
-    assert data["sim_time_s"] == 5.0 and data["final_soc"] > 0.2
+    # a real mission over MAVLink: took off, flew the square, came back and landed with its reserve
+    assert data["flight_end"] == "landed" and data["max_altitude_m"] > 9.0
+    assert data["landing_soc"] > 0.2 and data["flight_time_s"] > 60.0 and data["interrupted"] is True
     assert (summary.parent / "scenario.toml").read_text().count("mass_kg = 0.5") == 1
 
 
@@ -135,8 +138,11 @@ def test_example_user_test_fails_on_demand_with_a_heavy_payload(
     result, where = _run_example(pytester, workflow)
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines(
-        ["E * AssertionError: requirement not met: touchdown speed * m/s > allowed 2.00 m/s (over by * m/s)"]
+        [
+            "E * AssertionError: requirement not met: landing state of charge not measured"
+            " (required 20.0 %) (never took off)*"
+        ]
     )
     root = _junit(where / "reports" / "junit.xml")
     failure = root.find("testsuite/testcase/failure")
-    assert failure is not None and "touchdown speed" in failure.get("message", "")
+    assert failure is not None and "landing state of charge" in failure.get("message", "")

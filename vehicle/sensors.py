@@ -6,7 +6,10 @@ a sensor with rate r [Hz] fires when ``truth.time_us`` enters a new multiple of 
 (so the first call always fires every sensor, e.g. at t = 0). Between readings a sensor's values are
 held. All randomness (constant biases drawn once at construction, white noise per reading) comes from
 the ``numpy.random.Generator`` given to the suite, so the same seed and truth sequence give identical
-samples.
+samples. The model itself is one compiled function, :func:`sense`, over flat arrays (layouts ``TV_*``,
+``SV_*``, ``SS_*`` below); ``SensorSuite.sample_state`` feeds it straight from the physics kernel's
+arrays, and the white noise is drawn from the Generator in blocks (the same sequence of normals as
+drawing them one reading at a time).
 
 Frames: world NED, body FRD, quaternion (w, x, y, z) body -> NED.
 """
@@ -18,6 +21,20 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from powertrain.jit import njit
+from vehicle.layout import (
+    A_ACC,
+    A_CUT,
+    A_IBAT,
+    A_VBUS,
+    P_BAT_CAP,
+    P_BAT_NS,
+    P_WIND,
+    X_OMEGA,
+    X_POS,
+    X_QUAT,
+    X_VEL,
+)
 from vehicle.truth import GroundTruth
 from vehicle.world import (
     ISA_RHO0_KG_M3,
@@ -29,10 +46,79 @@ from vehicle.world import (
     isa_pressure_pa,
     isa_temperature_k,
     magnetic_field_ned_gauss,
+    ned_to_geodetic_deg,
 )
 
 _KELVIN_OFFSET = 273.15  # [K] 0 degC
 _MAX_RATE_HZ = 1_000_000  # [Hz] a period must be at least 1 µs
+BATTERY_TEMPERATURE_C = 25.0  # [degC] the pack model has no thermal state (GroundTruth says the same)
+
+# --- truth vector: what the sensor model reads (SI; frames as in GroundTruth) ----------------------
+TV_POS = 0  # 3 [m, NED]
+TV_VEL = 3  # 3 [m/s, NED]
+TV_ACC = 6  # 3 [m/s^2, NED] kinematic acceleration
+TV_QUAT = 9  # 4 [-] body FRD -> NED
+TV_OMEGA = 13  # 3 [rad/s, FRD]
+TV_WIND = 16  # 3 [m/s, NED]
+TV_VBAT = 19  # [V] pack terminal voltage
+TV_IBAT = 20  # [A] pack current
+TV_CAP = 21  # [C] pack capacity
+TV_CELLS = 22  # [-] cells in series
+TV_TEMP = 23  # [degC] pack temperature
+TV_CUT = 24  # 1.0 when the pack's protection is open
+TV_SIZE = 25
+
+# --- sample vector: a SensorSample as floats (held values stay in place between readings) ---------
+SV_ACCEL_GYRO_NEW = 0  # 1.0 / 0.0 flags of this sample
+SV_MAG_NEW = 1
+SV_BARO_NEW = 2
+SV_GPS_NEW = 3
+SV_BATTERY_NEW = 4
+SV_ACCEL = 5  # 3 [m/s^2, FRD]
+SV_GYRO = 8  # 3 [rad/s, FRD]
+SV_MAG = 11  # 3 [gauss, FRD]
+SV_PRESSURE = 14  # [Pa]
+SV_TEMPERATURE = 15  # [degC]
+SV_PRESSURE_ALT = 16  # [m AMSL]
+SV_GPS_LAT = 17  # [deg]
+SV_GPS_LON = 18  # [deg]
+SV_GPS_ALT = 19  # [m AMSL]
+SV_GPS_VEL = 20  # 3 [m/s, NED]
+SV_GPS_SPEED = 23  # [m/s]
+SV_GPS_COG = 24  # [deg]
+SV_BAT_V = 25  # [V]
+SV_BAT_I = 26  # [A]
+SV_BAT_CONSUMED_MAH = 27  # [mAh]
+SV_BAT_ENERGY_J = 28  # [J]
+SV_BAT_REMAINING = 29  # [%]
+SV_TRUTH_QUAT = 30  # 4 [-]
+SV_TRUTH_RATES = 34  # 3 [rad/s, FRD]
+SV_TRUTH_LAT = 37  # [deg]
+SV_TRUTH_LON = 38  # [deg]
+SV_TRUTH_ALT = 39  # [m AMSL]
+SV_TRUTH_VEL = 40  # 3 [m/s, NED]
+SV_TRUTH_ACCEL = 43  # 3 [m/s^2, FRD] specific force
+SV_TRUTH_TAS = 46  # [m/s]
+SV_TRUTH_IAS = 47  # [m/s]
+SV_SIZE = 48
+
+# --- sensor state: rates, noise levels, biases, counters (one float array per suite) ---------------
+SS_K = 0  # 5 index of the period each sensor last fired in (-1 never): imu, mag, baro, gps, battery
+SS_PERIOD = 5  # 5 [µs] periods, same order
+SS_LAST_T = 10  # [µs] time of the last sample (-1 none)
+SS_LAST_BAT_T = 11  # [µs] time of the last battery reading (-1 none)
+SS_BAT_CONSUMED_C = 12  # [C] coulomb counter of the measured current
+SS_BAT_ENERGY_J = 13  # [J]
+SS_ACCEL_BIAS = 14  # 3 [m/s^2, FRD]
+SS_GYRO_BIAS = 17  # 3 [rad/s, FRD]
+SS_MAG_NED = 20  # 3 [gauss, NED] Earth field
+SS_SIGMA = 23  # 9 noise std devs: accel, gyro, mag, baro, gps h, gps v, gps vel, battery v, battery i
+SS_ORIGIN = 32  # 5 lat0 [deg], lon0 [deg], alt0 [m], M [m/rad], N cos lat0 [m/rad]
+SS_NOISE_POS = 37  # next unused standard normal in the noise block
+SS_SIZE = 38
+IMU, MAG, BARO, GPS, BATTERY = 0, 1, 2, 3, 4
+NOISE_PER_SAMPLE = 18  # most standard normals one sample can use (6 + 3 + 1 + 6 + 2)
+NOISE_BLOCK = 4096  # standard normals drawn from the Generator at a time
 
 
 @dataclass(frozen=True)
@@ -94,6 +180,7 @@ class SensorSample:
 
     Values of a sensor whose ``*_new`` flag is False are held from its previous reading.
     The ``truth_*`` fields are noise-free ground truth for HIL_STATE_QUATERNION only.
+    The arrays are views of one buffer owned by this sample (safe to keep; do not write them).
     """
 
     time_us: int  # [µs]
@@ -137,8 +224,191 @@ class SensorSample:
     truth_ind_airspeed_m_s: float  # [m/s] TAS sqrt(rho / rho0)
 
 
+@njit
+def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.ndarray) -> int:
+    """The sensor model: readings at ``t_us`` [µs] from the truth vector ``tv`` (``TV_*``, SI) into ``sv``.
+
+    ``sv`` (``SV_*``) holds the previous readings; the sensors that are due (a new multiple of their
+    period) get new values, the others keep theirs, and the ``*_NEW`` flags say which. ``ss``
+    (``SS_*``) is the suite's state (periods, biases, noise levels, counters, origin); white noise is
+    read in order from the pre-drawn block of standard normals ``noise`` from ``ss[SS_NOISE_POS]``
+    (at most ``NOISE_PER_SAMPLE`` per call: the caller refills the block). Returns 0, or 1 (nothing
+    changed) when ``t_us`` is before the previous sample.
+    """
+    if ss[SS_LAST_T] >= 0.0 and t_us < ss[SS_LAST_T]:
+        return 1
+    ss[SS_LAST_T] = t_us
+    j = int(ss[SS_NOISE_POS])
+
+    # rotation body -> NED from the quaternion; columns of R are the body axes in NED
+    qw, qx, qy, qz = tv[TV_QUAT], tv[TV_QUAT + 1], tv[TV_QUAT + 2], tv[TV_QUAT + 3]
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+    # specific force f = a - g in NED, then R^T f in FRD
+    an, ae = tv[TV_ACC], tv[TV_ACC + 1]
+    ad = tv[TV_ACC + 2] - STANDARD_GRAVITY
+    fx = r00 * an + r10 * ae + r20 * ad
+    fy = r01 * an + r11 * ae + r21 * ad
+    fz = r02 * an + r12 * ae + r22 * ad
+
+    k = t_us // int(ss[SS_PERIOD + IMU])
+    new = k != ss[SS_K + IMU]
+    sv[SV_ACCEL_GYRO_NEW] = 1.0 if new else 0.0
+    if new:
+        ss[SS_K + IMU] = k
+        sa, sg = ss[SS_SIGMA], ss[SS_SIGMA + 1]
+        sv[SV_ACCEL] = fx + ss[SS_ACCEL_BIAS] + sa * noise[j]
+        sv[SV_ACCEL + 1] = fy + ss[SS_ACCEL_BIAS + 1] + sa * noise[j + 1]
+        sv[SV_ACCEL + 2] = fz + ss[SS_ACCEL_BIAS + 2] + sa * noise[j + 2]
+        for i in range(3):
+            sv[SV_GYRO + i] = tv[TV_OMEGA + i] + ss[SS_GYRO_BIAS + i] + sg * noise[j + 3 + i]
+        j += 6
+
+    k = t_us // int(ss[SS_PERIOD + MAG])
+    new = k != ss[SS_K + MAG]
+    sv[SV_MAG_NEW] = 1.0 if new else 0.0
+    if new:
+        ss[SS_K + MAG] = k
+        bn, be, bd = ss[SS_MAG_NED], ss[SS_MAG_NED + 1], ss[SS_MAG_NED + 2]
+        sm = ss[SS_SIGMA + 2]
+        sv[SV_MAG] = (r00 * bn + r10 * be + r20 * bd) + sm * noise[j]
+        sv[SV_MAG + 1] = (r01 * bn + r11 * be + r21 * bd) + sm * noise[j + 1]
+        sv[SV_MAG + 2] = (r02 * bn + r12 * be + r22 * bd) + sm * noise[j + 2]
+        j += 3
+
+    alt0 = ss[SS_ORIGIN + 2]
+    k = t_us // int(ss[SS_PERIOD + BARO])
+    new = k != ss[SS_K + BARO]
+    sv[SV_BARO_NEW] = 1.0 if new else 0.0
+    if new:
+        ss[SS_K + BARO] = k
+        alt = alt0 - tv[TV_POS + 2]
+        pressure = isa_pressure_pa(alt) + ss[SS_SIGMA + 3] * noise[j]
+        j += 1
+        sv[SV_PRESSURE] = pressure
+        sv[SV_TEMPERATURE] = isa_temperature_k(alt) - _KELVIN_OFFSET
+        sv[SV_PRESSURE_ALT] = isa_pressure_altitude_m(pressure)
+
+    lat0, lon0, m_n, m_e = ss[SS_ORIGIN], ss[SS_ORIGIN + 1], ss[SS_ORIGIN + 3], ss[SS_ORIGIN + 4]
+    k = t_us // int(ss[SS_PERIOD + GPS])
+    new = k != ss[SS_K + GPS]
+    sv[SV_GPS_NEW] = 1.0 if new else 0.0
+    if new:
+        ss[SS_K + GPS] = k
+        h, v, sgv = ss[SS_SIGMA + 4], ss[SS_SIGMA + 5], ss[SS_SIGMA + 6]
+        lat, lon, alt = ned_to_geodetic_deg(
+            tv[TV_POS] + h * noise[j],
+            tv[TV_POS + 1] + h * noise[j + 1],
+            tv[TV_POS + 2] + v * noise[j + 2],
+            lat0,
+            lon0,
+            alt0,
+            m_n,
+            m_e,
+        )
+        sv[SV_GPS_LAT], sv[SV_GPS_LON], sv[SV_GPS_ALT] = lat, lon, alt
+        for i in range(3):
+            sv[SV_GPS_VEL + i] = tv[TV_VEL + i] + sgv * noise[j + 3 + i]
+        j += 6
+        vn, ve = sv[SV_GPS_VEL], sv[SV_GPS_VEL + 1]
+        sv[SV_GPS_SPEED] = math.hypot(vn, ve)
+        sv[SV_GPS_COG] = math.degrees(math.atan2(ve, vn)) % 360.0
+
+    k = t_us // int(ss[SS_PERIOD + BATTERY])
+    new = k != ss[SS_K + BATTERY]
+    sv[SV_BATTERY_NEW] = 1.0 if new else 0.0
+    if new:
+        ss[SS_K + BATTERY] = k
+        bat_v = tv[TV_VBAT] + ss[SS_SIGMA + 7] * noise[j]
+        bat_i = tv[TV_IBAT] + ss[SS_SIGMA + 8] * noise[j + 1]
+        j += 2
+        sv[SV_BAT_V], sv[SV_BAT_I] = bat_v, bat_i
+        if ss[SS_LAST_BAT_T] >= 0.0:
+            dt = (t_us - int(ss[SS_LAST_BAT_T])) * 1e-6
+            ss[SS_BAT_CONSUMED_C] += bat_i * dt
+            ss[SS_BAT_ENERGY_J] += bat_v * bat_i * dt
+        ss[SS_LAST_BAT_T] = t_us
+        cap = tv[TV_CAP]
+        if cap > 0.0:
+            sv[SV_BAT_REMAINING] = min(100.0, max(0.0, 100.0 * (1.0 - ss[SS_BAT_CONSUMED_C] / cap)))
+        else:
+            sv[SV_BAT_REMAINING] = math.nan
+    sv[SV_BAT_CONSUMED_MAH] = ss[SS_BAT_CONSUMED_C] / 3.6
+    sv[SV_BAT_ENERGY_J] = ss[SS_BAT_ENERGY_J]
+    ss[SS_NOISE_POS] = j
+
+    # noise-free truth for HIL_STATE_QUATERNION
+    for i in range(4):
+        sv[SV_TRUTH_QUAT + i] = tv[TV_QUAT + i]
+    for i in range(3):
+        sv[SV_TRUTH_RATES + i] = tv[TV_OMEGA + i]
+        sv[SV_TRUTH_VEL + i] = tv[TV_VEL + i]
+    lat, lon, alt = ned_to_geodetic_deg(
+        tv[TV_POS], tv[TV_POS + 1], tv[TV_POS + 2], lat0, lon0, alt0, m_n, m_e
+    )
+    sv[SV_TRUTH_LAT], sv[SV_TRUTH_LON], sv[SV_TRUTH_ALT] = lat, lon, alt
+    sv[SV_TRUTH_ACCEL], sv[SV_TRUTH_ACCEL + 1], sv[SV_TRUTH_ACCEL + 2] = fx, fy, fz
+    wn, we, wd = tv[TV_WIND], tv[TV_WIND + 1], tv[TV_WIND + 2]
+    vn_t, ve_t, vd_t = tv[TV_VEL], tv[TV_VEL + 1], tv[TV_VEL + 2]
+    tas = math.sqrt((vn_t - wn) ** 2 + (ve_t - we) ** 2 + (vd_t - wd) ** 2)
+    sv[SV_TRUTH_TAS] = tas
+    sv[SV_TRUTH_IAS] = tas * math.sqrt(isa_density_kg_m3(alt) / ISA_RHO0_KG_M3)
+    return 0
+
+
+@njit
+def truth_vector(x: np.ndarray, aux: np.ndarray, p: np.ndarray, tv: np.ndarray) -> None:
+    """Fill the truth vector ``tv`` (``TV_*``) from the kernel arrays (``vehicle.layout``).
+
+    The same quantities as ``Simulation.truth()`` (GroundTruth), without building a snapshot.
+    """
+    for i in range(3):
+        tv[TV_POS + i] = x[X_POS + i]
+        tv[TV_VEL + i] = x[X_VEL + i]
+        tv[TV_ACC + i] = aux[A_ACC + i]
+        tv[TV_OMEGA + i] = x[X_OMEGA + i]
+        tv[TV_WIND + i] = p[P_WIND + i]
+    for i in range(4):
+        tv[TV_QUAT + i] = x[X_QUAT + i]
+    tv[TV_VBAT] = aux[A_VBUS]
+    tv[TV_IBAT] = aux[A_IBAT]
+    tv[TV_CAP] = p[P_BAT_CAP]
+    tv[TV_CELLS] = p[P_BAT_NS]
+    tv[TV_TEMP] = BATTERY_TEMPERATURE_C
+    tv[TV_CUT] = 1.0 if aux[A_CUT] > 0.5 else 0.0
+
+
+@njit
+def sense_state(
+    t_us: int,
+    x: np.ndarray,
+    aux: np.ndarray,
+    p: np.ndarray,
+    tv: np.ndarray,
+    ss: np.ndarray,
+    sv: np.ndarray,
+    noise: np.ndarray,
+) -> int:
+    """:func:`truth_vector` then :func:`sense` at ``t_us`` [µs], in one compiled call."""
+    truth_vector(x, aux, p, tv)
+    return sense(t_us, tv, ss, sv, noise)
+
+
 class SensorSuite:
-    """All sensors of one vehicle; call :meth:`sample` with monotonically non-decreasing times."""
+    """All sensors of one vehicle; call :meth:`sample` with monotonically non-decreasing times.
+
+    The model is the compiled :func:`sense` over flat arrays: ``state`` (``SS_*``), ``values`` (the
+    current readings, ``SV_*``) and a block of standard normals pre-drawn from the suite's Generator
+    (consumed in the same order as drawing them one reading at a time would).
+    """
 
     def __init__(
         self,
@@ -151,168 +421,134 @@ class SensorSuite:
         self.origin = origin
         self._rng = rng
         field_model = MagneticField() if mag_field is None else mag_field
-        self._mag_ned = magnetic_field_ned_gauss(origin.lat_deg, origin.lon_deg, field_model).tolist()
+        mag_ned = magnetic_field_ned_gauss(origin.lat_deg, origin.lon_deg, field_model)
         # constant per-run biases (drawn once, in this order)
         self.accel_bias_frd_m_s2 = rng.normal(0.0, params.accel_bias_std_m_s2, 3)
         self.gyro_bias_frd_rad_s = rng.normal(0.0, params.gyro_bias_std_rad_s, 3)
-        self._period_imu_us = 1_000_000 // params.imu_rate_hz
-        self._period_mag_us = 1_000_000 // params.mag_rate_hz
-        self._period_baro_us = 1_000_000 // params.baro_rate_hz
-        self._period_gps_us = 1_000_000 // params.gps_rate_hz
-        self._period_battery_us = 1_000_000 // params.battery_rate_hz
-        # index of the period each sensor last fired in (-1: never)
-        self._k_imu = self._k_mag = self._k_baro = self._k_gps = self._k_battery = -1
-        self._last_time_us: int | None = None
-        self._last_battery_time_us: int | None = None
-        nan = math.nan
-        nan3 = np.full(3, nan)
-        self._accel = self._gyro = self._mag = self._gps_vel = nan3
-        self._pressure = self._temperature = self._pressure_alt = nan
-        self._gps_lat = self._gps_lon = self._gps_alt = self._gps_speed = self._gps_cog = nan
-        self._bat_v = self._bat_i = self._bat_remaining = nan
-        self._bat_consumed_c = 0.0  # [C]
-        self._bat_energy_j = 0.0  # [J]
+        ss = np.zeros(SS_SIZE)
+        ss[SS_K : SS_K + 5] = -1.0
+        p = params
+        rates = (p.imu_rate_hz, p.mag_rate_hz, p.baro_rate_hz, p.gps_rate_hz, p.battery_rate_hz)
+        ss[SS_PERIOD : SS_PERIOD + 5] = [1_000_000 // r for r in rates]
+        ss[SS_LAST_T] = ss[SS_LAST_BAT_T] = -1.0
+        ss[SS_ACCEL_BIAS : SS_ACCEL_BIAS + 3] = self.accel_bias_frd_m_s2
+        ss[SS_GYRO_BIAS : SS_GYRO_BIAS + 3] = self.gyro_bias_frd_rad_s
+        ss[SS_MAG_NED : SS_MAG_NED + 3] = mag_ned
+        ss[SS_SIGMA : SS_SIGMA + 9] = (
+            p.accel_noise_m_s2,
+            p.gyro_noise_rad_s,
+            p.mag_noise_gauss,
+            p.baro_noise_pa,
+            p.gps_horizontal_noise_m,
+            p.gps_vertical_noise_m,
+            p.gps_velocity_noise_m_s,
+            p.battery_voltage_noise_v,
+            p.battery_current_noise_a,
+        )
+        ss[SS_ORIGIN : SS_ORIGIN + 5] = (
+            origin.lat_deg,
+            origin.lon_deg,
+            origin.alt_m,
+            *origin.radii_m_per_rad,
+        )
+        self.state = ss
+        self.values = np.full(SV_SIZE, math.nan)
+        self.values[SV_BAT_CONSUMED_MAH] = self.values[SV_BAT_ENERGY_J] = 0.0
+        self.noise = np.zeros(0)
+        self._tv = np.zeros(TV_SIZE)
+
+    @property
+    def consumed_charge_c(self) -> float:
+        """[C] the battery monitor's coulomb counter."""
+        return float(self.state[SS_BAT_CONSUMED_C])
+
+    @consumed_charge_c.setter
+    def consumed_charge_c(self, value_c: float) -> None:
+        self.state[SS_BAT_CONSUMED_C] = value_c
+
+    def ensure_noise(self, n: int = NOISE_PER_SAMPLE) -> np.ndarray:
+        """Make at least ``n`` unused standard normals available in :attr:`noise`; returns the block."""
+        pos = int(self.state[SS_NOISE_POS])
+        if self.noise.shape[0] - pos < n:
+            fresh = self._rng.standard_normal(max(NOISE_BLOCK, n))
+            self.noise = np.concatenate((self.noise[pos:], fresh))
+            self.state[SS_NOISE_POS] = 0.0
+        return self.noise
 
     def sample(self, truth: GroundTruth) -> SensorSample:
         """Readings at ``truth.time_us`` [µs]: new ones for the sensors that are due, others held."""
-        t = truth.time_us
-        if self._last_time_us is not None and t < self._last_time_us:
-            raise ValueError(f"sensor time went backwards: {t} µs after {self._last_time_us} µs")
-        self._last_time_us = t
+        tv = self._tv
+        tv[TV_POS : TV_POS + 3] = truth.position_ned_m
+        tv[TV_VEL : TV_VEL + 3] = truth.velocity_ned_m_s
+        tv[TV_ACC : TV_ACC + 3] = truth.acceleration_ned_m_s2
+        tv[TV_QUAT : TV_QUAT + 4] = truth.quaternion_wxyz
+        tv[TV_OMEGA : TV_OMEGA + 3] = truth.angular_velocity_frd_rad_s
+        tv[TV_WIND : TV_WIND + 3] = truth.wind_ned_m_s
+        tv[TV_VBAT] = truth.battery_voltage_v
+        tv[TV_IBAT] = truth.battery_current_a
+        tv[TV_CAP] = truth.battery_capacity_c
+        tv[TV_CELLS] = truth.battery_cells_series
+        tv[TV_TEMP] = truth.battery_temperature_c
+        tv[TV_CUT] = 1.0 if truth.battery_cut_off else 0.0
+        t = int(truth.time_us)
+        if sense(t, tv, self.state, self.values, self.ensure_noise()):
+            self._backwards(t)
+        return self.current_sample(t)
+
+    def sample_state(self, t_us: int, x: np.ndarray, aux: np.ndarray, p: np.ndarray) -> SensorSample:
+        """Readings at ``t_us`` [µs] straight from the kernel arrays (no GroundTruth snapshot)."""
+        if sense_state(t_us, x, aux, p, self._tv, self.state, self.values, self.ensure_noise()):
+            self._backwards(t_us)
+        return self.current_sample(t_us)
+
+    def _backwards(self, t_us: int) -> None:
+        last = int(self.state[SS_LAST_T])
+        raise ValueError(f"sensor time went backwards: {t_us} µs after {last} µs")
+
+    def current_sample(self, t_us: int) -> SensorSample:
+        """The SensorSample of the last :func:`sense` call (taken at ``t_us`` [µs]), on its own buffer."""
+        v = self.values.copy()
+        f = v.tolist()
+        tv = self._tv
         p = self.params
-        rng = self._rng
-
-        # rotation body -> NED from the quaternion; columns of R are the body axes in NED
-        qw, qx, qy, qz = truth.quaternion_wxyz.tolist()
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r02 = 2.0 * (qx * qz + qw * qy)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-        r12 = 2.0 * (qy * qz - qw * qx)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-
-        # specific force f = a - g in NED, then R^T f in FRD
-        an, ae, ad = truth.acceleration_ned_m_s2.tolist()
-        ad -= STANDARD_GRAVITY
-        f_body = np.array(
-            [
-                r00 * an + r10 * ae + r20 * ad,
-                r01 * an + r11 * ae + r21 * ad,
-                r02 * an + r12 * ae + r22 * ad,
-            ]
-        )
-
-        k = t // self._period_imu_us
-        accel_gyro_new = k != self._k_imu
-        if accel_gyro_new:
-            self._k_imu = k
-            noise = rng.standard_normal(6)
-            self._accel = f_body + self.accel_bias_frd_m_s2 + p.accel_noise_m_s2 * noise[:3]
-            rates = truth.angular_velocity_frd_rad_s
-            self._gyro = rates + self.gyro_bias_frd_rad_s + p.gyro_noise_rad_s * noise[3:]
-
-        k = t // self._period_mag_us
-        mag_new = k != self._k_mag
-        if mag_new:
-            self._k_mag = k
-            bn, be, bd = self._mag_ned
-            self._mag = np.array(
-                [
-                    r00 * bn + r10 * be + r20 * bd,
-                    r01 * bn + r11 * be + r21 * bd,
-                    r02 * bn + r12 * be + r22 * bd,
-                ]
-            ) + p.mag_noise_gauss * rng.standard_normal(3)
-
-        pos = truth.position_ned_m
-        k = t // self._period_baro_us
-        baro_new = k != self._k_baro
-        if baro_new:
-            self._k_baro = k
-            alt = self.origin.alt_m - float(pos[2])
-            self._pressure = isa_pressure_pa(alt) + p.baro_noise_pa * rng.standard_normal()
-            self._temperature = isa_temperature_k(alt) - _KELVIN_OFFSET
-            self._pressure_alt = isa_pressure_altitude_m(self._pressure)
-
-        vel = truth.velocity_ned_m_s
-        k = t // self._period_gps_us
-        gps_new = k != self._k_gps
-        if gps_new:
-            self._k_gps = k
-            noise = rng.standard_normal(6)
-            h, v = p.gps_horizontal_noise_m, p.gps_vertical_noise_m
-            pos_meas = pos + np.array([h, h, v]) * noise[:3]
-            self._gps_lat, self._gps_lon, self._gps_alt = self.origin.ned_to_geodetic(pos_meas)
-            self._gps_vel = vel + p.gps_velocity_noise_m_s * noise[3:]
-            vn, ve = float(self._gps_vel[0]), float(self._gps_vel[1])
-            self._gps_speed = math.hypot(vn, ve)
-            self._gps_cog = math.degrees(math.atan2(ve, vn)) % 360.0
-
-        k = t // self._period_battery_us
-        battery_new = k != self._k_battery
-        if battery_new:
-            self._k_battery = k
-            nv, ni = rng.standard_normal(2).tolist()
-            self._bat_v = truth.battery_voltage_v + p.battery_voltage_noise_v * nv
-            self._bat_i = truth.battery_current_a + p.battery_current_noise_a * ni
-            if self._last_battery_time_us is not None:
-                dt = (t - self._last_battery_time_us) * 1e-6
-                self._bat_consumed_c += self._bat_i * dt
-                self._bat_energy_j += self._bat_v * self._bat_i * dt
-            self._last_battery_time_us = t
-            cap = truth.battery_capacity_c
-            if cap > 0.0:
-                self._bat_remaining = min(100.0, max(0.0, 100.0 * (1.0 - self._bat_consumed_c / cap)))
-            else:
-                self._bat_remaining = math.nan
-
-        truth_lat, truth_lon, truth_alt = self.origin.ned_to_geodetic(pos)
-        wn, we, wd = truth.wind_ned_m_s.tolist()
-        vn_t, ve_t, vd_t = vel.tolist()
-        tas = math.sqrt((vn_t - wn) ** 2 + (ve_t - we) ** 2 + (vd_t - wd) ** 2)
-        ias = tas * math.sqrt(isa_density_kg_m3(truth_alt) / ISA_RHO0_KG_M3)
-
         return SensorSample(
-            time_us=t,
-            accel_gyro_new=accel_gyro_new,
-            mag_new=mag_new,
-            baro_new=baro_new,
-            gps_new=gps_new,
-            battery_new=battery_new,
-            accel_frd_m_s2=self._accel,
-            gyro_frd_rad_s=self._gyro,
-            mag_frd_gauss=self._mag,
-            pressure_pa=self._pressure,
-            temperature_c=self._temperature,
-            pressure_alt_m=self._pressure_alt,
-            gps_lat_deg=self._gps_lat,
-            gps_lon_deg=self._gps_lon,
-            gps_alt_m=self._gps_alt,
-            gps_vel_ned_m_s=self._gps_vel,
-            gps_ground_speed_m_s=self._gps_speed,
-            gps_cog_deg=self._gps_cog,
+            time_us=t_us,
+            accel_gyro_new=f[SV_ACCEL_GYRO_NEW] > 0.5,
+            mag_new=f[SV_MAG_NEW] > 0.5,
+            baro_new=f[SV_BARO_NEW] > 0.5,
+            gps_new=f[SV_GPS_NEW] > 0.5,
+            battery_new=f[SV_BATTERY_NEW] > 0.5,
+            accel_frd_m_s2=v[SV_ACCEL : SV_ACCEL + 3],
+            gyro_frd_rad_s=v[SV_GYRO : SV_GYRO + 3],
+            mag_frd_gauss=v[SV_MAG : SV_MAG + 3],
+            pressure_pa=f[SV_PRESSURE],
+            temperature_c=f[SV_TEMPERATURE],
+            pressure_alt_m=f[SV_PRESSURE_ALT],
+            gps_lat_deg=f[SV_GPS_LAT],
+            gps_lon_deg=f[SV_GPS_LON],
+            gps_alt_m=f[SV_GPS_ALT],
+            gps_vel_ned_m_s=v[SV_GPS_VEL : SV_GPS_VEL + 3],
+            gps_ground_speed_m_s=f[SV_GPS_SPEED],
+            gps_cog_deg=f[SV_GPS_COG],
             gps_eph_m=p.gps_eph_m,
             gps_epv_m=p.gps_epv_m,
             gps_satellites=p.gps_satellites,
             gps_fix_type=p.gps_fix_type,
-            battery_voltage_v=self._bat_v,
-            battery_current_a=self._bat_i,
-            battery_consumed_mah=self._bat_consumed_c / 3.6,
-            battery_energy_consumed_j=self._bat_energy_j,
-            battery_remaining_pct=self._bat_remaining,
-            battery_cells=truth.battery_cells_series,
-            battery_temperature_c=truth.battery_temperature_c,
-            battery_cut_off=truth.battery_cut_off,
-            truth_quaternion_wxyz=truth.quaternion_wxyz,
-            truth_rates_frd_rad_s=truth.angular_velocity_frd_rad_s,
-            truth_lat_deg=truth_lat,
-            truth_lon_deg=truth_lon,
-            truth_alt_m=truth_alt,
-            truth_vel_ned_m_s=vel,
-            truth_accel_frd_m_s2=f_body,
-            truth_true_airspeed_m_s=tas,
-            truth_ind_airspeed_m_s=ias,
+            battery_voltage_v=f[SV_BAT_V],
+            battery_current_a=f[SV_BAT_I],
+            battery_consumed_mah=f[SV_BAT_CONSUMED_MAH],
+            battery_energy_consumed_j=f[SV_BAT_ENERGY_J],
+            battery_remaining_pct=f[SV_BAT_REMAINING],
+            battery_cells=int(tv[TV_CELLS]),
+            battery_temperature_c=float(tv[TV_TEMP]),
+            battery_cut_off=bool(tv[TV_CUT] > 0.5),
+            truth_quaternion_wxyz=v[SV_TRUTH_QUAT : SV_TRUTH_QUAT + 4],
+            truth_rates_frd_rad_s=v[SV_TRUTH_RATES : SV_TRUTH_RATES + 3],
+            truth_lat_deg=f[SV_TRUTH_LAT],
+            truth_lon_deg=f[SV_TRUTH_LON],
+            truth_alt_m=f[SV_TRUTH_ALT],
+            truth_vel_ned_m_s=v[SV_TRUTH_VEL : SV_TRUTH_VEL + 3],
+            truth_accel_frd_m_s2=v[SV_TRUTH_ACCEL : SV_TRUTH_ACCEL + 3],
+            truth_true_airspeed_m_s=f[SV_TRUTH_TAS],
+            truth_ind_airspeed_m_s=f[SV_TRUTH_IAS],
         )

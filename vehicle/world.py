@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from powertrain.jit import njit
+
 STANDARD_GRAVITY = 9.80665  # [m/s^2]
 GRAVITY_NED_M_S2 = (0.0, 0.0, STANDARD_GRAVITY)  # [m/s^2, NED] gravity acceleration (points down)
 
@@ -38,11 +40,13 @@ WGS84_F = 1.0 / 298.257223563  # [-] flattening
 WGS84_E2 = WGS84_F * (2.0 - WGS84_F)  # [-] first eccentricity squared
 
 
+@njit
 def isa_temperature_k(alt_amsl_m: float) -> float:
     """ISA troposphere temperature [K] at ``alt_amsl_m`` [m] (valid 0..11 km)."""
     return ISA_T0_K - ISA_LAPSE_K_M * alt_amsl_m
 
 
+@njit
 def isa_pressure_pa(alt_amsl_m: float) -> float:
     """ISA troposphere static pressure [Pa] at ``alt_amsl_m`` [m] (valid 0..11 km).
 
@@ -51,14 +55,41 @@ def isa_pressure_pa(alt_amsl_m: float) -> float:
     return ISA_P0_PA * (1.0 - ISA_LAPSE_K_M * alt_amsl_m / ISA_T0_K) ** _ISA_EXPONENT
 
 
+@njit
 def isa_density_kg_m3(alt_amsl_m: float) -> float:
     """ISA troposphere air density [kg/m^3] at ``alt_amsl_m`` [m] (ideal gas, dry air)."""
     return isa_pressure_pa(alt_amsl_m) / (ISA_R_J_KG_K * isa_temperature_k(alt_amsl_m))
 
 
+@njit
 def isa_pressure_altitude_m(pressure_pa: float) -> float:
     """Pressure altitude [m AMSL] of a static pressure ``pressure_pa`` [Pa] (inverse of ISA)."""
     return ISA_T0_K / ISA_LAPSE_K_M * (1.0 - (pressure_pa / ISA_P0_PA) ** (1.0 / _ISA_EXPONENT))
+
+
+@njit
+def ned_to_geodetic_deg(
+    n: float,
+    e: float,
+    d: float,
+    lat0_deg: float,
+    lon0_deg: float,
+    alt0_m: float,
+    north_m_per_rad: float,
+    east_m_per_rad: float,
+) -> tuple[float, float, float]:
+    """NED [m] about an origin (lat0 [deg], lon0 [deg], alt0 [m AMSL]) -> (lat [deg], lon [deg], alt [m]).
+
+    The tangent-plane formula of :class:`GeodeticOrigin` (``north_m_per_rad`` [m/rad] M,
+    ``east_m_per_rad`` [m/rad] N cos lat0); compiled so that the sensor model can call it.
+    """
+    lat = lat0_deg + math.degrees(n / north_m_per_rad)
+    lon = lon0_deg + math.degrees(e / east_m_per_rad)
+    if lon > 180.0:
+        lon -= 360.0
+    elif lon < -180.0:
+        lon += 360.0
+    return lat, lon, alt0_m - d
 
 
 @dataclass(frozen=True)
@@ -94,14 +125,21 @@ class GeodeticOrigin:
 
     def ned_to_geodetic(self, ned: np.ndarray) -> tuple[float, float, float]:
         """NED position [m] relative to the origin -> (lat [deg], lon [deg], alt [m AMSL])."""
-        n, e, d = float(ned[0]), float(ned[1]), float(ned[2])
-        lat = self.lat_deg + math.degrees(n / self._north_m_per_rad)
-        lon = self.lon_deg + math.degrees(e / self._east_m_per_rad)
-        if lon > 180.0:
-            lon -= 360.0
-        elif lon < -180.0:
-            lon += 360.0
-        return lat, lon, self.alt_m - d
+        return ned_to_geodetic_deg(
+            float(ned[0]),
+            float(ned[1]),
+            float(ned[2]),
+            self.lat_deg,
+            self.lon_deg,
+            self.alt_m,
+            self._north_m_per_rad,
+            self._east_m_per_rad,
+        )
+
+    @property
+    def radii_m_per_rad(self) -> tuple[float, float]:
+        """(M, N cos lat0) [m/rad]: metres per radian of latitude and of longitude at the origin."""
+        return self._north_m_per_rad, self._east_m_per_rad
 
     def geodetic_to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> np.ndarray:
         """(lat [deg], lon [deg], alt [m AMSL]) -> NED position [m] relative to the origin, shape (3,)."""

@@ -16,6 +16,13 @@ sent by a thread: the scheduler task only copies numbers into a bounded queue an
 full queue, a bus that refuses a frame, or a bus that cannot be opened is reported once (a
 warning) and counted in :attr:`DroneCanNode.stats`; none of them stops the run.
 
+The sender's work is Python (dronecan builds and encodes each message in ~0.1 ms) and holds the
+GIL, so an unbounded sender halves an as-fast-as-possible loop. It is held to a duty cycle of
+:data:`MAX_DUTY` of one core (it sleeps ``work x (1/MAX_DUTY - 1)`` after each snapshot): ~10x
+real time is published in full; a faster run fills the queue and drops (counted, reported once),
+as a real 1 Mbit/s bus would have to. On :meth:`DroneCanNode.close` the queue is drained at full
+speed.
+
 Bus spec: ``virtual`` (python-can's in-process bus, channel ``quadsitl``), ``virtual:NAME``,
 or ``socketcan:IFACE`` (e.g. ``socketcan:vcan0``).
 """
@@ -26,6 +33,7 @@ import logging
 import math
 import queue
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -54,6 +62,7 @@ NOMINAL_CELL_V = 3.7
 KELVIN = 273.15
 RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 QUEUE_SIZE = 512
+MAX_DUTY = 0.2  # the sender thread's share of a core (of the GIL) while the simulation runs
 
 
 def parse_bus(spec: str) -> tuple[str, str]:
@@ -99,6 +108,7 @@ class DroneCanNode:
         self._transfer_ids: dict[str, int] = {}
         self._power_avg_w = 0.0
         self._sim: Any = None
+        self._draining = False
 
     # --- the Tap protocol -----------------------------------------------------------------------
     def start(self, sim: Any, flight_state: Callable[[], Any] | None = None) -> None:
@@ -142,6 +152,7 @@ class DroneCanNode:
     def close(self) -> None:
         """Drain the queue (at most ~2 s), stop the thread and shut the bus down."""
         if self._thread is not None:
+            self._draining = True  # the run is over: no duty cycle
             try:
                 self._queue.put(None, timeout=2.0)
             except queue.Full:
@@ -214,23 +225,30 @@ class DroneCanNode:
         import can
         from dronecan.transport import Transfer
 
+        pause = 1.0 / MAX_DUTY - 1.0
         while True:
             item = self._queue.get()
             if item is None:
                 return
-            for msg in self.messages(item):
-                key = type(msg).__name__ if not hasattr(msg, "_type") else str(msg._type)
-                tid = self._transfer_ids.get(key, 0)
-                self._transfer_ids[key] = (tid + 1) & 0x1F
-                frames = Transfer(transfer_id=tid, source_node_id=self.node_id, payload=msg).to_frames()
-                for f in frames:
-                    frame = can.Message(arbitration_id=f.message_id, data=bytes(f.bytes), is_extended_id=True)
-                    try:
-                        self._bus.send(frame, timeout=0.01)
-                        self.stats["sent_frames"] += 1
-                    except (can.CanError, OSError) as exc:
-                        self.stats["bus_errors"] += 1
-                        self._warn("send", f"DroneCAN: bus refused a frame ({exc}); counting further errors")
-                        break
-                else:
-                    self.stats["sent_transfers"] += 1
+            t0 = time.perf_counter()
+            self._send_item(item, can, Transfer)
+            if not self._draining:
+                time.sleep((time.perf_counter() - t0) * pause)  # leave the GIL to the simulation
+
+    def _send_item(self, item: tuple[Any, ...], can: Any, Transfer: Any) -> None:  # noqa: N803
+        for msg in self.messages(item):
+            key = type(msg).__name__ if not hasattr(msg, "_type") else str(msg._type)
+            tid = self._transfer_ids.get(key, 0)
+            self._transfer_ids[key] = (tid + 1) & 0x1F
+            frames = Transfer(transfer_id=tid, source_node_id=self.node_id, payload=msg).to_frames()
+            for f in frames:
+                frame = can.Message(arbitration_id=f.message_id, data=bytes(f.bytes), is_extended_id=True)
+                try:
+                    self._bus.send(frame, timeout=0.01)
+                    self.stats["sent_frames"] += 1
+                except (can.CanError, OSError) as exc:
+                    self.stats["bus_errors"] += 1
+                    self._warn("send", f"DroneCAN: bus refused a frame ({exc}); counting further errors")
+                    break
+            else:
+                self.stats["sent_transfers"] += 1

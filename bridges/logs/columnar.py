@@ -10,6 +10,12 @@ When something flies the vehicle (the embedded autopilot, PX4), the runner adds 
 callback, and :meth:`ColumnarLog.log_event` writes events (mode changes, battery thresholds,
 failsafes) to a small sidecar CSV ``<log stem>.events.csv`` with the columns :data:`EVENT_COLUMNS`.
 Columns whose unit is ``"text"`` hold strings; every other column is a float64.
+
+The runner's hot loop uses :meth:`ColumnarLog.sampler`: each sample is two fancy-index copies
+from the simulation's state and output vectors into a preallocated numpy block (no GroundTruth,
+no per-value Python floats); a full block gets its derived columns (time, state of charge, energy
+sum) computed vectorised and is formatted in one go (``repr`` of the block's nested list, the
+shortest round-trip text of every float, as :meth:`ColumnarLog.write` writes it).
 """
 
 from __future__ import annotations
@@ -20,6 +26,31 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from vehicle.layout import (
+    A_IBAT,
+    A_IESC,
+    A_IMOT,
+    A_OCV,
+    A_ON_GROUND,
+    A_THROTTLE,
+    A_THRUST,
+    A_VBUS,
+    A_VMOT,
+    A_VRAIL,
+    P_BAT_CAP,
+    P_BAT_SOC0,
+    X_CHARGE,
+    X_E_LOADS,
+    X_E_MOT_IN,
+    X_E_TERM,
+    X_OMEGA,
+    X_POS,
+    X_QUAT,
+    X_ROTOR,
+    X_VEL,
+)
 from vehicle.truth import GroundTruth
 
 # (name, unit, description); per-motor columns are expanded to _0.._3 (PX4 order)
@@ -145,6 +176,114 @@ def row_from_truth(
     return row
 
 
+def _r4(start: int) -> list[int]:
+    return list(range(start, start + 4))
+
+
+# where each of the COLUMNS comes from in the sampler: ("x" | "a", index) or a derived column
+_SOURCES: tuple[tuple[str, int], ...] = (
+    ("time", 0),
+    *(("x", X_POS + k) for k in range(3)),
+    *(("x", X_VEL + k) for k in range(3)),
+    *(("x", X_QUAT + k) for k in range(4)),
+    *(("x", X_OMEGA + k) for k in range(3)),
+    ("ground", A_ON_GROUND),
+    ("a", A_VBUS),
+    ("a", A_OCV),
+    ("a", A_IBAT),
+    ("soc", 0),
+    ("x", X_CHARGE),
+    ("x", X_E_TERM),
+    ("a", A_VRAIL),
+    ("emot", 0),
+    ("x", X_E_LOADS),
+    *(("a", i) for i in _r4(A_THROTTLE)),
+    *(("x", i) for i in _r4(X_ROTOR)),
+    *(("a", i) for i in _r4(A_IMOT)),
+    *(("a", i) for i in _r4(A_VMOT)),
+    *(("a", i) for i in _r4(A_IESC)),
+    *(("a", i) for i in _r4(A_THRUST)),
+    *(("x", i) for i in _r4(X_E_MOT_IN)),
+)
+assert len(_SOURCES) == len(COLUMNS)
+
+
+class _Sampler:
+    """The hot-loop task of :meth:`ColumnarLog.sampler`: copies into a block, formats it when full."""
+
+    def __init__(self, log: ColumnarLog, sim: Any, flight_state: Any, block_rows: int) -> None:
+        self.log, self.sim, self.flight_state = log, sim, flight_state
+        self._x, self._aux = sim.x, sim.aux
+        xi = [i for kind, i in _SOURCES if kind == "x"]
+        ai = [i for kind, i in _SOURCES if kind in ("a", "ground")]
+        self._xi, self._ai = np.array(xi, dtype=np.intp), np.array(ai, dtype=np.intp)
+        self._nx = len(xi)
+        # block column -> log column: the gathered x values, then the aux values
+        order = [j for j, (kind, _) in enumerate(_SOURCES) if kind == "x"]
+        order += [j for j, (kind, _) in enumerate(_SOURCES) if kind in ("a", "ground")]
+        self._dest = np.array(order, dtype=np.intp)
+        self._j_time = 0
+        self._j_soc = next(j for j, (k, _) in enumerate(_SOURCES) if k == "soc")
+        self._j_emot = next(j for j, (k, _) in enumerate(_SOURCES) if k == "emot")
+        self._j_ground = next(j for j, (k, _) in enumerate(_SOURCES) if k == "ground")
+        self._j_charge = next(j for j, s in enumerate(_SOURCES) if s == ("x", X_CHARGE))
+        self._j_emot_k = np.array(
+            [j for j, s in enumerate(_SOURCES) if s[0] == "x" and X_E_MOT_IN <= s[1] < X_E_MOT_IN + 4]
+        )
+        self._soc0, self._cap = float(sim.p[P_BAT_SOC0]), float(sim.p[P_BAT_CAP])
+        self._rows = block_rows
+        self._gx = np.empty((block_rows, len(xi)))
+        self._ga = np.empty((block_rows, len(ai)))
+        self._t = np.empty(block_rows, dtype=np.int64)
+        self._fs = np.empty((block_rows, 4)) if flight_state is not None else None  # armed, setpoint
+        self._modes: list[str] = []
+        self._n = 0
+        log._samplers.append(self)
+
+    def __call__(self, time_us: int) -> None:
+        i = self._n
+        self._gx[i] = self._x[self._xi]
+        self._ga[i] = self._aux[self._ai]
+        self._t[i] = time_us
+        if self._fs is not None:
+            st = self.flight_state()
+            if st is None:
+                self._fs[i] = (0.0, math.nan, math.nan, math.nan)
+                self._modes.append("")
+            else:
+                sp = st.setpoint_ned_m if st.setpoint_ned_m is not None else _NAN3
+                self._fs[i] = (1.0 if st.armed else 0.0, sp[0], sp[1], sp[2])
+                self._modes.append(st.mode)
+        self._n = i + 1
+        if self._n == self._rows:
+            self.flush()
+
+    def flush(self) -> None:
+        n = self._n
+        if n == 0:
+            return
+        self._n = 0
+        block = np.empty((n, len(COLUMNS)))
+        block[:, self._dest] = np.hstack((self._gx[:n], self._ga[:n]))
+        block[:, self._j_time] = self._t[:n] * 1e-6
+        block[:, self._j_ground] = np.where(block[:, self._j_ground] > 0.5, 1.0, 0.0)
+        block[:, self._j_soc] = np.clip(self._soc0 - block[:, self._j_charge] / self._cap, 0.0, 1.0)
+        e = block[:, self._j_emot_k]
+        block[:, self._j_emot] = ((e[:, 0] + e[:, 1]) + e[:, 2]) + e[:, 3]
+        texts: list[str] | None = None
+        if self._fs is not None:
+            # armed, the mode's placeholder (the text goes in when formatting), the set-point
+            block = np.hstack((block, self._fs[:n, :1], np.full((n, 1), np.nan), self._fs[:n, 1:]))
+            texts, self._modes = self._modes, []
+        self.log.write_block(block, texts)
+
+
+def _csv_text(v: str) -> str:
+    if any(c in v for c in ',"\r\n'):
+        return '"' + v.replace('"', '""') + '"'
+    return v
+
+
 class ColumnarLog:
     """Writes rows of :data:`COLUMNS` (+ ``extra_columns``) to ``path`` (CSV, or Parquet for ``.parquet``)."""
 
@@ -164,6 +303,7 @@ class ColumnarLog:
         self._parquet = self.path.suffix.lower() == ".parquet"
         self._flush_every = flush_every
         self._events_file: Any = None
+        self._samplers: list[_Sampler] = []
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self._parquet:
             try:
@@ -173,6 +313,7 @@ class ColumnarLog:
                     f"{self.path}: a .parquet log needs pyarrow (pip install pyarrow); use a .csv path"
                 ) from exc
             self._buffer: list[list[Any]] = []
+            self._blocks: list[tuple[np.ndarray, list[str] | None]] = []
         else:
             self._file = self.path.open("w", newline="")
             self._writer = csv.writer(self._file)
@@ -198,6 +339,41 @@ class ColumnarLog:
                 self._file.flush()
         self.rows_written += 1
 
+    def sampler(self, sim: Any, flight_state: Any = None, block_rows: int | None = None) -> Any:
+        """The scheduler task that logs one row of ``sim`` per call (``task(time_us)``).
+
+        ``flight_state`` (a callable returning :class:`FlightState` or None) fills the
+        :data:`AUTOPILOT_COLUMNS` (the log must have been made with them). Rows are buffered in
+        blocks of ``block_rows`` (default: the CSV flush period) and written when a block is full
+        and on :meth:`close`.
+        """
+        if (flight_state is not None) != (len(self.columns) > len(COLUMNS)):
+            raise ValueError(f"{self.path}: flight_state and the log's AUTOPILOT_COLUMNS go together")
+        return _Sampler(self, sim, flight_state, block_rows or self._flush_every)
+
+    def write_block(self, block: np.ndarray, texts: list[str] | None = None) -> None:
+        """Append rows: ``block`` (n x len(columns)) floats, the ``text`` column from ``texts``."""
+        if self._closed:
+            raise RuntimeError(f"{self.path}: log already closed")
+        n = len(block)
+        if self._parquet:
+            self._blocks.append((block.copy(), list(texts) if texts is not None else None))
+            self.rows_written += n
+            return
+        block = np.where(np.isfinite(block), block, np.nan)
+        body = repr(block.tolist())[2:-2].replace(", ", ",")
+        lines = body.split("],[")
+        if texts is not None:
+            (j,) = self._text  # the one text column, holding a NaN placeholder in the block
+            quoted = [_csv_text(t) for t in texts]
+            lines = [
+                ",".join(parts[:j] + [q] + parts[j + 1 :])
+                for parts, q in zip((ln.split(",") for ln in lines), quoted, strict=True)
+            ]
+        self._file.write("\r\n".join(lines) + "\r\n")
+        self._file.flush()
+        self.rows_written += n
+
     def log_event(self, time_us: int, text: str, severity: int = 6) -> None:
         """Append an event to the sidecar :func:`events_path` CSV (created on the first event)."""
         if self._closed:
@@ -214,6 +390,8 @@ class ColumnarLog:
         """Flush and close; safe to call more than once."""
         if self._closed:
             return
+        for smp in self._samplers:
+            smp.flush()
         self._closed = True
         if self._events_file is not None:
             self._events_file.close()
@@ -222,7 +400,12 @@ class ColumnarLog:
             import pyarrow.parquet as pq
 
             names = self.column_names
-            cols = list(zip(*self._buffer, strict=True)) if self._buffer else [[] for _ in names]
+            cols: list[Any] = list(zip(*self._buffer, strict=True)) if self._buffer else [[] for _ in names]
+            if self._blocks:  # the sampler's blocks (a log is written by rows or by a sampler, not both)
+                allv = np.vstack([b for b, _ in self._blocks])
+                cols = [allv[:, i] for i in range(len(names))]
+                for i in self._text:
+                    cols[i] = [t for b, ts in self._blocks for t in (ts if ts is not None else [""] * len(b))]
             table = pa.table(
                 {
                     name: pa.array(col, type=pa.string() if i in self._text else pa.float64())

@@ -8,6 +8,9 @@ the simulation's own ``time_usec`` fields.
 
 ``TlogWriter`` is thread-safe (the GCS endpoint sends heartbeats from a thread of its own),
 buffers in memory and writes through at least once a second and on :meth:`TlogWriter.close`.
+The default stamp is taken under the writer's lock and never goes backwards (a wall clock stepped
+back by NTP repeats the last stamp), so the records of all threads are in file order and in time
+order at once, which is what the readers' time-based seeking and MAVExplorer's plots assume.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ class TlogWriter:
         self._chunks: list[bytes] = []
         self._flush_period_s = flush_period_s
         self._closed = False
+        self._last_us = 0
         self._stop = threading.Event()
         # a timer thread, so that a quiet link still reaches the disk within a second
         self._flusher = threading.Thread(target=self._flush_loop, name="tlog-flush", daemon=True)
@@ -40,13 +44,15 @@ class TlogWriter:
 
     def write(self, frame: bytes | bytearray | memoryview, timestamp_us: int | None = None) -> None:
         """Record one raw MAVLink frame; ``timestamp_us`` [µs since the UNIX epoch] defaults to now."""
-        if timestamp_us is None:
-            timestamp_us = time.time_ns() // 1000
-        record = _STAMP.pack(int(timestamp_us)) + bytes(frame)
+        data = bytes(frame)
         with self._lock:
             if self._closed:
                 return
-            self._chunks.append(record)
+            if timestamp_us is None:
+                now = time.time_ns() // 1000
+                timestamp_us = now if now > self._last_us else self._last_us
+            self._last_us = int(timestamp_us)
+            self._chunks.append(_STAMP.pack(self._last_us) + data)
             self.frames_written += 1
 
     def flush(self) -> None:

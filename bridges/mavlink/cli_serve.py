@@ -7,6 +7,9 @@ armed, altitude, battery V/A/%) until Ctrl-C or the scenario duration (default o
 armable, start the mission). ``--instance N`` shifts the default ports by N (14540+N; QGC's 14550
 stays, each vehicle sends from its own port) and the sysid to 1+N.
 ``sitl fly FILE`` flies a mission file headless, as fast as possible, and prints the flight summary.
+``--tlog PATH`` (both) records every MAVLink frame in and out of the endpoint, on all links, with
+wall-clock stamps; ``sitl fly --tlog`` without ``--mavlink`` runs the endpoint without links, so
+the tlog holds what the vehicle would have sent (heartbeats, streams, STATUSTEXT events).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 SERVE_DURATION_S = 3600.0
@@ -29,6 +33,9 @@ def add_run_arguments(run: argparse.ArgumentParser) -> None:
     g.add_argument("--mission", metavar="FILE", help="fly this QGC .plan / QGC WPL 110 mission on its own")
     if "--instance" not in run._option_string_actions:  # the PX4 backend may already define it (same meaning)
         g.add_argument("--instance", type=int, default=0, metavar="N", help="vehicle N: ports +N, sysid 1+N")
+    g.add_argument("--vehicles", type=int, default=1, metavar="N",
+                   help="serve N vehicles (sysid 1..N, or 1+instance..): vehicle i sends to the first link's "
+                        "port + i (14540+i), the other links are shared (the GCS on 14550)")  # fmt: skip
 
 
 def wants_serve(args: argparse.Namespace) -> bool:
@@ -39,13 +46,17 @@ def wants_serve(args: argparse.Namespace) -> bool:
     )
 
 
-def _urls(args: argparse.Namespace) -> list[str]:
+def _urls(args: argparse.Namespace, vehicle: int = 0) -> list[str]:
+    """The link URLs of vehicle ``vehicle`` (0-based, of ``--vehicles``): the first (API) link's port
+    is shifted by the vehicle's index, the other links are shared by all vehicles (PX4's multi-vehicle
+    SITL: the MAVSDK / API link of instance i on 14540+i, every vehicle to the GCS on 14550)."""
     from bridges.mavlink.links import DEFAULT_URLS, parse_url
 
     n = args.instance or 0
     if args.mavlink:
-        return [str(parse_url(u)) for u in args.mavlink]
-    return [str(parse_url(DEFAULT_URLS[0]).shifted(n)), DEFAULT_URLS[1]]
+        urls = [parse_url(u) for u in args.mavlink]
+        return [str(urls[0].shifted(vehicle))] + [str(u) for u in urls[1:]]
+    return [str(parse_url(DEFAULT_URLS[0]).shifted(n + vehicle)), DEFAULT_URLS[1]]
 
 
 def _mission_items(path: str | None) -> list[Any]:
@@ -55,6 +66,24 @@ def _mission_items(path: str | None) -> list[Any]:
     from sitl.autopilot.types import MissionItem
 
     return [MissionItem(**f) for f in load_mission(path)]
+
+
+def _attach_tlog(args: argparse.Namespace, backend: Any) -> Any:
+    """``--tlog PATH``: a TlogWriter on the backend's endpoint (None without the option)."""
+    path = getattr(args, "tlog", None)
+    if not path:
+        return None
+    from bridges.logs.tlog import TlogWriter
+
+    tlog = TlogWriter(path)
+    backend.endpoint.tlog = tlog
+    return tlog
+
+
+def _close_tlog(tlog: Any) -> None:
+    if tlog is not None:
+        tlog.close()
+        print(f"tlog          {tlog.path} ({tlog.frames_written} frames)")
 
 
 def status_line(ap: Any, sim: Any) -> str:
@@ -70,87 +99,263 @@ def status_line(ap: Any, sim: Any) -> str:
 
 def _scenario(args: argparse.Namespace, duration_s: float) -> Any:
     from bridges.mavlink.backend import ground_scenario
+    from sitl.cli import scenario_overrides  # --set, --airframe, --payload-kg, --seed
 
-    overrides: dict[str, Any] = {}
-    if getattr(args, "seed", None) is not None:
-        overrides["scenario.seed"] = args.seed
+    overrides: dict[str, Any] = scenario_overrides(args)
+    overrides.pop("duration", None)  # ground_scenario's duration below
     name = getattr(args, "scenario", None) or "hover"
     return ground_scenario(name, getattr(args, "duration", None) or duration_s, overrides)
 
 
-def _fly(scenario: Any, backend: Any, speed: float | None, quiet: bool, stop_when_done: bool) -> Any:
+VEHICLE_SPACING_M = 5.0  # [m] east between the vehicles of --vehicles N (vehicle 1 at home)
+FLIGHT_MONITOR_HZ = 50
+
+
+def _vehicle_scenario(scenario: Any, index: int) -> Any:
+    """Vehicle ``index`` (0-based) of ``--vehicles``: the scenario, ``index`` x 5 m east, seed + index."""
+    if index == 0:
+        return scenario
+    from sitl.scenario import scenario_from_dict
+
+    doc = scenario.to_dict()
+    doc["initial"]["position_ned_m"] = [0.0, VEHICLE_SPACING_M * index, 0.0]
+    doc["scenario"]["seed"] = int(doc["scenario"].get("seed", 0)) + index
+    doc["scenario"]["airframe"] = str(scenario.airframe_path)
+    return scenario_from_dict(doc, source_path=getattr(scenario, "source_path", None))
+
+
+def _vehicle_log_path(log_path: str | None, sysid: int, vehicles: int) -> str | None:
+    """``--log PATH``: PATH for one vehicle; ``<stem>.vehicle<sysid><suffix>`` for each of several."""
+    if not log_path or vehicles <= 1:
+        return log_path
+    from pathlib import Path
+
+    p = Path(log_path)
+    return str(p.with_name(f"{p.stem}.vehicle{sysid}{p.suffix}"))
+
+
+class _FlightMonitor:
+    """Takeoff, touchdown and the state of charge at touchdown of one vehicle (for the summary)."""
+
+    def __init__(self, backend: Any) -> None:
+        self.backend = backend
+        self.takeoff_us: int | None = None
+        self.touchdown_us: int | None = None
+        self.landing_soc: float | None = None
+
+    def __call__(self, time_us: int) -> None:
+        ap = self.backend.ap
+        if self.takeoff_us is None:
+            if ap.armed and not ap.landed:
+                self.takeoff_us = time_us
+        elif ap.landed and self.touchdown_us is None:
+            self.touchdown_us = time_us
+            self.landing_soc = float(self.backend.sim.soc)
+        elif not ap.landed and self.touchdown_us is not None:  # took off again: the last landing counts
+            self.touchdown_us = None
+            self.landing_soc = None
+
+    def figures(self, end_us: int) -> dict[str, Any]:
+        """``flight_time_s`` (takeoff to touchdown, or to the end) and ``landing_soc`` when it landed."""
+        if self.takeoff_us is None:  # landing_soc None: "not measured" (never final_soc, on the ground)
+            return {"flight_time_s": 0.0, "landing_soc": None, "flight_end": "never took off"}
+        end = self.touchdown_us if self.touchdown_us is not None else end_us
+        out: dict[str, Any] = {"flight_time_s": (end - self.takeoff_us) * 1e-6,
+                               "takeoff_time_s": self.takeoff_us * 1e-6}  # fmt: skip
+        if self.touchdown_us is not None:
+            out["touchdown_time_s"] = self.touchdown_us * 1e-6
+            out["landing_soc"] = self.landing_soc
+            out["flight_end"] = "landed"
+        else:
+            out["landing_soc"] = None
+            out["flight_end"] = f"still flying at t = {end_us * 1e-6:.1f} s"
+        return out
+
+
+def _vehicle_tasks(sched: Any, scenario: Any, backend: Any, log_path: str | None) -> Any:
+    """The runner's payload events and columnar log (with the autopilot columns) for a served vehicle."""
+    sim = backend.sim
+    pl = scenario.payload
+    if pl.mass_kg > 0.0:
+        if pl.attach_s == 0.0:
+            sim.set_payload(True)
+        else:
+            sched.at(round(pl.attach_s * 1e6), lambda _t: sim.set_payload(True), "payload attach")
+        if pl.release_s is not None:
+            sched.at(round(pl.release_s * 1e6), lambda _t: sim.set_payload(False), "payload release")
+    if not log_path:
+        return None
+    from bridges.logs import columnar as col
+
+    log = col.ColumnarLog(log_path, extra_columns=col.AUTOPILOT_COLUMNS)
+
+    def write_row(_t: int) -> None:
+        e = sim.energies()
+        row = col.row_from_truth(sim.truth(), sim.aux_throttle(), e["motor_input_j"], e["loads_j"])
+        st = backend.ap.status
+        row.extend(col.flight_values(col.FlightState(bool(st.armed), str(st.mode_name))))
+        log.write(row)
+
+    sched.every(scenario.log.rate_hz, write_row, "log")
+    return log
+
+
+def _fly(
+    scenario: Any,
+    backend: Any,
+    speed: float | None,
+    quiet: bool,
+    stop_when_done: bool,
+    log_path: str | None = None,
+) -> Any:
+    """One served vehicle; see :func:`_fly_vehicles`."""
+    return _fly_vehicles([scenario], [backend], speed, quiet, stop_when_done, [log_path])[0]
+
+
+def _fly_vehicles(
+    scenarios: list[Any],
+    backends: list[Any],
+    speed: float | None,
+    quiet: bool,
+    stop_when_done: bool,
+    log_paths: list[str | None] | None = None,
+) -> list[Any]:
+    """Fly the vehicles (one simulation and scheduler each, stepped in turn 20 ms at a time when there
+    are several) until the duration, Ctrl-C, or (``stop_when_done``) every vehicle flew and disarmed.
+
+    The links open inside the ``try``: a Ctrl-C at any moment after the simulations exist ends the
+    run with its summaries, logs closed. One RunResult per vehicle, its summary with
+    ``flight_time_s`` (and ``landing_soc`` when it landed).
+    """
     from sitl.clock import Pacer
     from sitl.runner import RunResult, backend_task
     from sitl.scheduler import Scheduler
 
-    sim = backend.sim
-    sched = Scheduler(sim)
-    sched.every(backend.rate_hz, backend_task(backend, sim), "mavlink autopilot")
-    sched.every(50, lambda _t: sim.update_wind(1.0 / 50), "wind")
+    log_paths = list(log_paths or [None] * len(backends))
+    scheds, logs, monitors = [], [], []
     pacer = Pacer(speed)
-    if speed is not None:
-        sched.every(250, pacer.wait, "pacer")
-    if not quiet:
+    for i, backend in enumerate(backends):
+        sim = backend.sim
+        sched = Scheduler(sim)
+        sched.every(backend.rate_hz, backend_task(backend, sim), "mavlink autopilot")
+        sched.every(50, lambda _t, sim=sim: sim.update_wind(1.0 / 50), "wind")
+        monitor = _FlightMonitor(backend)
+        sched.every(FLIGHT_MONITOR_HZ, monitor, "flight monitor")
+        if i == 0 and speed is not None:
+            sched.every(250, pacer.wait, "pacer")
+        if i == 0 and not quiet:
 
-        def show(_t: int) -> None:
-            sys.stderr.write("\r" + status_line(backend.ap, sim) + " ")
-            sys.stderr.flush()
+            def show(_t: int) -> None:
+                line = " | ".join(status_line(b.ap, b.sim) for b in backends)
+                sys.stderr.write("\r" + line + " ")
+                sys.stderr.flush()
 
-        sched.every(STATUS_RATE_HZ, show, "status")
-    state = {"flown": False}
+            sched.every(STATUS_RATE_HZ, show, "status")
+        scheds.append(sched)
+        monitors.append(monitor)
+    flown = [False] * len(backends)
 
     def done() -> bool:
         if not stop_when_done:
             return False
-        ap = backend.ap
-        state["flown"] = state["flown"] or ap.armed
-        return state["flown"] and not ap.armed
+        for i, b in enumerate(backends):
+            flown[i] = flown[i] or b.ap.armed
+        return all(f and not b.ap.armed for f, b in zip(flown, backends, strict=True))
 
+    end_us = min(sc.duration_us for sc in scenarios)
     interrupted = False
     t0 = time.perf_counter()
-    backend.start()
     try:
-        sched.run_until(scenario.duration_us, should_stop=done)
+        for sched, scenario, backend, path in zip(scheds, scenarios, backends, log_paths, strict=True):
+            logs.append(_vehicle_tasks(sched, scenario, backend, path))
+        for backend in backends:
+            backend.start()
+        if len(scheds) == 1:
+            scheds[0].run_until(end_us, should_stop=done)
+        else:
+            t_us = 0
+            while t_us < end_us and not done():
+                t_us = min(end_us, t_us + 20_000)
+                for sched in scheds:
+                    sched.run_until(t_us)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         wall = time.perf_counter() - t0
-        backend.stop()
+        for backend in backends:
+            backend.stop()
+        for log in logs:
+            if log is not None:
+                log.close()
         if not quiet:
             sys.stderr.write("\n")
-    return RunResult(summary=sim.summary(), wall_s=wall, interrupted=interrupted,
-                     lateness_ms=pacer.lateness_percentiles_ms())  # fmt: skip
+    results = []
+    logs += [None] * (len(backends) - len(logs))  # a Ctrl-C while they were being opened
+    for backend, monitor, log, path in zip(backends, monitors, logs, log_paths, strict=True):
+        summary = {**backend.sim.summary(), **monitor.figures(backend.sim.time_us)}
+        results.append(RunResult(summary=summary, wall_s=wall, interrupted=interrupted,
+                                 lateness_ms=pacer.lateness_percentiles_ms(),
+                                 log_path=None if log is None else Path(path),
+                                 log_rows=0 if log is None else log.rows_written))  # fmt: skip
+    return results
 
 
 def serve(args: argparse.Namespace) -> int:
     """``sitl run`` with MAVLink: real time (or ``--speedup N``), live status, until Ctrl-C."""
     from bridges.mavlink.backend import MavlinkAutopilotBackend, autopilot_for, scale_link_timeouts
-    from sitl.cli import format_summary
+    from sitl.cli import format_summary, run_json, write_json
     from sitl.simulation import Simulation
 
-    scenario = _scenario(args, SERVE_DURATION_S)
-    sim = Simulation(scenario)
-    ap = autopilot_for(sim)
+    count = getattr(args, "vehicles", 1) or 1
+    if not 1 <= count <= 250:
+        print(f"sitl: --vehicles {count}: must be 1..250", file=sys.stderr)
+        return 2
+    base = _scenario(args, SERVE_DURATION_S)
     speed = args.speedup if getattr(args, "speedup", None) else 1.0
-    scale_link_timeouts(ap, speed)
     items = _mission_items(args.mission)
     n = args.instance or 0
-    backend = MavlinkAutopilotBackend(
-        ap, urls=_urls(args), sysid=1 + n, mission_items=items, auto_start=bool(items)
-    )
-    backend.sim = sim
-    print(f"sitl: vehicle sysid {1 + n} on {', '.join(backend.endpoint.urls)} at {speed:g}x real time "
-          "(Ctrl-C to stop)", file=sys.stderr)  # fmt: skip
-    result = _fly(scenario, backend, speed, bool(getattr(args, "quiet", False)), stop_when_done=False)
-    print(format_summary(scenario, result))
-    return 130 if result.interrupted else 0
+    scenarios, backends, tlog = [], [], None
+    for i in range(count):
+        scenario = _vehicle_scenario(base, i)
+        sim = Simulation(scenario)
+        ap = autopilot_for(sim)
+        scale_link_timeouts(ap, speed)
+        backend = MavlinkAutopilotBackend(
+            ap, urls=_urls(args, i), sysid=1 + n + i, mission_items=items, auto_start=bool(items)
+        )
+        backend.sim = sim
+        if i == 0:
+            tlog = _attach_tlog(args, backend)
+        elif tlog is not None:
+            backend.endpoint.tlog = tlog  # one tlog of every vehicle's frames
+        scenarios.append(scenario)
+        backends.append(backend)
+        print(f"sitl: vehicle sysid {1 + n + i} on {', '.join(backend.endpoint.urls)} at {speed:g}x real "
+              "time (Ctrl-C to stop)", file=sys.stderr)  # fmt: skip
+    log_paths = [_vehicle_log_path(getattr(args, "log", None), b.endpoint.sysid, count) for b in backends]
+    try:
+        results = _fly_vehicles(scenarios, backends, speed, bool(getattr(args, "quiet", False)),
+                                stop_when_done=False, log_paths=log_paths)  # fmt: skip
+    finally:
+        _close_tlog(tlog)
+    docs = [
+        run_json(sc, r, sysid=b.endpoint.sysid, urls=list(b.endpoint.urls))
+        for sc, r, b in zip(scenarios, results, backends, strict=True)
+    ]
+    if getattr(args, "json", None):  # vehicle 1 at the top level; every vehicle under "vehicles"
+        write_json(args.json, {**docs[0], "vehicles": docs} if count > 1 else docs[0])
+    for sc, r, b in zip(scenarios, results, backends, strict=True):
+        if count > 1:
+            print(f"vehicle       sysid {b.endpoint.sysid}")
+        print(format_summary(sc, r))
+    return 130 if results[0].interrupted else 0
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
     """``sitl fly FILE``: the mission flown headless, as fast as possible, then the flight summary."""
     from bridges.mavlink.backend import MavlinkAutopilotBackend, autopilot_for
     from bridges.mavlink.mission_files import MissionFileError
-    from sitl.cli import format_summary
+    from sitl.cli import format_summary, report_requirements, requirement_limits, run_json, write_json
     from sitl.simulation import Simulation
 
     try:
@@ -166,14 +371,27 @@ def cmd_fly(args: argparse.Namespace) -> int:
     ap = autopilot_for(sim)
     urls = list(args.mavlink or [])
     backend = MavlinkAutopilotBackend(
-        ap, urls=urls or [], mission_items=items, auto_start=True, serve=bool(urls)
+        ap, urls=urls or [], mission_items=items, auto_start=True, serve=bool(urls) or bool(args.tlog)
     )
     backend.sim = sim
-    result = _fly(scenario, backend, None, True, stop_when_done=True)
+    tlog = _attach_tlog(args, backend)
+    try:
+        result = _fly(scenario, backend, None, True, stop_when_done=True, log_path=getattr(args, "log", None))
+    finally:
+        _close_tlog(tlog)
+    if getattr(args, "json", None):
+        events = [[t * 1e-6, sev, text] for t, sev, text in backend.events]
+        write_json(args.json, run_json(scenario, result, mission=str(args.file), events=events))
     print(format_summary(scenario, result))
     for t_us, _sev, text in backend.events:
         print(f"event         {t_us * 1e-6:8.2f} s  {text}")
-    return 130 if result.interrupted else 0
+    if result.interrupted:
+        return 130
+    from sitl.requirements import annotate_unmet, standard_requirements
+
+    reqs = standard_requirements(result.summary, **requirement_limits(args))
+    reqs = annotate_unmet(reqs, str(result.summary.get("flight_end", "")))
+    return report_requirements(args, "fly", scenario, reqs, result.wall_s)
 
 
 def add_fly_command(sub: Any) -> None:
@@ -187,4 +405,11 @@ def add_fly_command(sub: Any) -> None:
     fly.add_argument("--seed", type=int, help="override scenario.seed")
     fly.add_argument("--duration", type=float, help="time limit [s] (default 1800)")
     fly.add_argument("--mavlink", action="append", metavar="URL", default=None, help="also serve on URL")
+    fly.add_argument("--tlog", metavar="PATH", help="MAVLink telemetry log of every frame in and out")
+    from sitl.cli import add_requirement_arguments, add_scenario_arguments
+
+    fly.add_argument("--log", metavar="PATH", help="columnar log (.csv, or .parquet with pyarrow)")
+    fly.add_argument("--json", metavar="PATH", help="write the summary as JSON (flight time, landing SoC)")
+    add_scenario_arguments(fly)
+    add_requirement_arguments(fly)
     fly.set_defaults(func=cmd_fly)

@@ -115,6 +115,7 @@ class MavlinkEndpoint:
         stream_rates_hz: dict[str, float] | None = None,
         make_mission_item: Callable[..., Any] | None = None,
         supported_mission_commands: Sequence[int] | None = None,
+        tlog: Any = None,
     ) -> None:
         if not 1 <= sysid <= 250:
             raise ValueError(f"sysid {sysid} must be 1..250 (245 and 255 are ground stations)")
@@ -164,6 +165,9 @@ class MavlinkEndpoint:
         self._battery: Any = None
         self._truth: Any = None
         self.started = False
+        # optional bridges.logs.tlog.TlogWriter (``--tlog``): every frame out (packed once in _pack,
+        # whichever thread and however many links) and every good frame in (its raw bytes, in _parse)
+        self.tlog = tlog
 
     # --- Backend-style life cycle ------------------------------------------------------------
     def start(self) -> None:
@@ -249,10 +253,13 @@ class MavlinkEndpoint:
             self.stats.rx_bad_frames += 1
             self._rx_parsers.pop(key, None)
             return
+        tlog = self.tlog
         for m in msgs:
             if m.get_type() in ("BAD_DATA", "UNKNOWN"):
                 self.stats.rx_bad_frames += 1
                 continue
+            if tlog is not None:
+                tlog.write(m.get_msgbuf())  # the frame as received (signature included)
             src_sys, src_comp = m.get_srcSystem(), m.get_srcComponent()
             if (src_sys, src_comp) == (self.sysid, self.compid):
                 self.stats.rx_ignored += 1
@@ -266,7 +273,11 @@ class MavlinkEndpoint:
     # --- sending -----------------------------------------------------------------------------
     def _pack(self, msg: Any) -> bytes:
         with self._tx_lock:
-            return msg.pack(self._tx)
+            data = msg.pack(self._tx)
+            tlog = self.tlog
+            if tlog is not None:  # under the lock: the tlog's order is the sequence numbers' order
+                tlog.write(data)
+            return data
 
     def broadcast(self, msg: Any) -> None:
         data = self._pack(msg)

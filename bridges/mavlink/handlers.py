@@ -9,8 +9,11 @@ no handler (RC, PING, REQUEST_DATA_STREAM, the GCS heartbeat ...) are ignored.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink2
 
 from bridges.mavlink import codec, commands
 
@@ -150,6 +153,31 @@ def on_set_attitude_target(ctx: Any, origin: Any, msg: Any) -> None:
     ctx.ap.offboard_attitude(tuple(float(c) for c in msg.q), float(msg.thrust))
 
 
+# MAVLink FTP (FILE_TRANSFER_PROTOCOL payload header: seq u16, session, opcode, size, req_opcode,
+# burst_complete, padding, offset u32; then data)
+_FTP_NAK = 129
+_FTP_OPEN_FILE_RO = 4
+_FTP_ERR_UNKNOWN_COMMAND = 7
+_FTP_ERR_FILE_NOT_FOUND = 10
+
+
+def on_file_transfer_protocol(ctx: Any, origin: Any, msg: Any) -> None:
+    """MAVLink FTP is not served: NAK every request at once (MAVProxy's parameter download tries
+    ``@PARAM/param.pck`` first and otherwise waits ~10 s for a timeout before using the list)."""
+    hdr = bytes(bytearray(msg.payload[:12]))
+    if len(hdr) < 12:
+        return
+    seq, session, opcode = struct.unpack_from("<HBB", hdr)
+    if opcode in (_FTP_NAK, 128):  # a reply, not a request
+        return
+    error = _FTP_ERR_FILE_NOT_FOUND if opcode == _FTP_OPEN_FILE_RO else _FTP_ERR_UNKNOWN_COMMAND
+    head = struct.pack("<HBBBBBBI", (seq + 1) & 0xFFFF, session, _FTP_NAK, 1, opcode, 0, 0, 0)
+    payload = list(head) + [error] + [0] * (251 - len(head) - 1)
+    nak = mavlink2.MAVLink_file_transfer_protocol_message(0, origin.sysid, origin.compid, payload)
+    ctx.reply(origin, nak)
+    ctx.count("ftp_nak")
+
+
 HANDLERS: dict[str, Callable[[Any, Any, Any], None]] = {
     "COMMAND_LONG": on_command_long,
     "COMMAND_INT": on_command_int,
@@ -168,4 +196,5 @@ HANDLERS: dict[str, Callable[[Any, Any, Any], None]] = {
     "SET_POSITION_TARGET_LOCAL_NED": on_set_position_target_local_ned,
     "SET_POSITION_TARGET_GLOBAL_INT": on_set_position_target_global_int,
     "SET_ATTITUDE_TARGET": on_set_attitude_target,
+    "FILE_TRANSFER_PROTOCOL": on_file_transfer_protocol,
 }

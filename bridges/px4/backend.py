@@ -50,6 +50,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from bridges.logs.columnar import FlightState
 from bridges.mavlink.codec import actuator_controls_from_payload, encode, new_link
 from bridges.px4.frames import FrameSplitter, SplitterStats
 from sitl.clock import Pacer
@@ -163,6 +164,9 @@ class Px4Backend:
         self.log = log if log is not None else _stderr
         self.tlog = tlog  # optional bridges.logs.tlog.TlogWriter: every frame in and out
         self.sample_taps: list[Tap] = []  # per-tick hooks (CAN, logs): tap(time_us, sample, sim)
+        # the runner's sitl.runner.Telemetry (set by run_scenario): connection and lockstep events
+        # go to the log's events sidecar and the rerun events lane
+        self.telemetry: Any = None
         self.stats = Px4Stats()
         self._splitter = FrameSplitter()
         self.stats.frames = self._splitter.stats
@@ -242,6 +246,19 @@ class Px4Backend:
         """PX4's latest HIL_ACTUATOR_CONTROLS (zeros, disarmed, after a disconnect); None before any."""
         return self._command
 
+    def flight_state(self) -> FlightState:
+        """What the logs and taps show of the flyer: armed from PX4's last actuator message (mode &
+        128) and a mode naming the link state (``px4 lockstep``, ``px4 free-run``, ``px4 waiting``);
+        PX4's own flight mode is on its MAVLink ports, not on this link."""
+        cmd = self._command
+        armed = cmd is not None and bool(cmd.mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        link = "waiting" if self._conn is None else ("lockstep" if self._lockstep else "free-run")
+        return FlightState(armed=armed, mode=f"px4 {link}")
+
+    def _event(self, text: str, severity: int = 6) -> None:
+        if self.telemetry is not None:
+            self.telemetry.log_event(self._time_us, f"px4: {text}", severity)
+
     def on_tick(self, time_us: int, sim: Any) -> None:
         """Exchange one sensor step with PX4 (see the module docstring)."""
         self._time_us = time_us
@@ -277,6 +294,7 @@ class Px4Backend:
         self._count_mode = False
         self.stats.connections += 1
         self.log(f"px4: PX4 connected from {peer[0]}:{peer[1]}")
+        self._event(f"PX4 connected from {peer[0]}:{peer[1]}")
         waited_ms = 0
         step_ms = 50
         try:
@@ -310,6 +328,7 @@ class Px4Backend:
 
     def _on_disconnect(self, time_us: int, why: str) -> None:
         self.stats.disconnects += 1
+        self._event(f"PX4 disconnected ({why}): simulation frozen, motors off", 3)
         self._close_conn()
         self._to_freerun()
         host, port = self.address
@@ -368,6 +387,7 @@ class Px4Backend:
                     self.log(
                         f"px4: first actuator message (PX4 time {cmd.time_usec / 1e6:.3f} s): lockstep on"
                     )
+                    self._event("first actuator message: lockstep on")
                 elif cmd.time_usec >= self._sent_time_us or self._count_mode:
                     self._answered = True
                 else:

@@ -29,8 +29,11 @@ Entities (units in the names of the plot series):
     autopilot/mode, autopilot/armed   StateChange lanes (when a flyer reports its state)
 
 The hot loop only copies a few numbers into preallocated numpy buffers at ``rate_hz``; every
-``flush_every`` samples (default: 1 s of sim time live, 20 s to a file) they go to rerun as
-columns (``send_columns``), a dozen calls per flush.
+``flush_every`` samples (default: 20 s of sim time) they go to rerun as columns (``send_columns``),
+a dozen calls per flush. A flush costs ~4 ms of Python whatever its size (rerun's wrappers, not the
+data), so a live viewer is fed by *wall* time, every :data:`LIVE_FLUSH_S` (and when the buffer is
+full): its cost is bounded per wall second (~2 %) however far ahead of real time the run goes,
+where a flush per simulated second doubled the loop time of an as-fast-as-possible run.
 The blades are sampled at ``rate_hz``: a rotor at 1000 rad/s turns ~20 rad between samples, so
 the viewer shows the true angle stroboscopically (its apparent speed is aliased, not its angle).
 """
@@ -39,6 +42,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 import uuid
 from collections.abc import Callable
 from pathlib import Path
@@ -71,6 +75,8 @@ from vehicle.layout import (
 TIMELINE = "sim_time"
 APPLICATION_ID = "quadsitl"
 DEFAULT_RATE_HZ = 50.0
+FILE_FLUSH_S = 20.0  # [s] of sim time per flush (buffer size)
+LIVE_FLUSH_S = 0.25  # [s] of wall time between flushes to a live viewer
 # battery state-of-charge thresholds [-] reported as events on the way down
 SOC_THRESHOLDS = (0.5, 0.3, 0.15, 0.05)
 
@@ -132,11 +138,11 @@ class RerunRecorder:
         self.path = Path(path) if path is not None else None
         self.live = live
         self.rate_hz = float(rate_hz)
-        # samples per send: 1 s of sim time for a live viewer; 20 s for a file (fewer, larger chunks
-        # cost the hot loop less: see bench/taps.py)
+        # samples per send (the buffer size): fewer, larger chunks cost the hot loop less (bench/taps.py)
         if flush_every is None:
-            flush_every = max(1, round(self.rate_hz * (1.0 if live is not None else 20.0)))
+            flush_every = max(1, round(self.rate_hz * FILE_FLUSH_S))
         self.flush_every = int(flush_every)
+        self.flushes = 0
         self.trajectory_points = int(trajectory_points)
         self.samples = 0  # samples taken
         self.events = 0
@@ -191,6 +197,7 @@ class RerunRecorder:
         self._cut_reported = False
         self._mode: str | None = None
         self._armed: bool | None = None
+        self._next_live_flush = time.monotonic() + LIVE_FLUSH_S
         self._log_static(sim)
 
     def __call__(self, time_us: int) -> None:
@@ -211,6 +218,11 @@ class RerunRecorder:
         self.samples += 1
         if self._n == self.flush_every:
             self.flush()
+        elif self.live is not None:
+            now = time.monotonic()
+            if now >= self._next_live_flush:
+                self._next_live_flush = now + LIVE_FLUSH_S
+                self.flush()
 
     def log_event(self, time_us: int, text: str, severity: int = 6) -> None:
         """An event on the timeline (``severity`` a MAV_SEVERITY: 0 emergency .. 7 debug)."""
@@ -269,6 +281,7 @@ class RerunRecorder:
         if n == 0 or self._rec is None or self._closed:
             return
         self._n = 0
+        self.flushes += 1
         rr, rec = self._rr, self._rec
         b = self._buf[:n]
         t_us = self._t_us[:n].copy()

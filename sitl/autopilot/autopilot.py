@@ -262,34 +262,72 @@ class Autopilot:
         if time_us >= self._next_outer_us:
             self._next_outer_us = time_us + self._outer_period_us - self._outer_period_us // 10
             self._outer_step(time_us)
+        q, rates = est.attitude_rates()
+        C.control_step(
+            self.armed and self._fly,
+            float(self._g[C.G_IDLE]) if self.armed else 0.0,
+            q,
+            rates,
+            self._q_sp,
+            self._yaw_rate_ff,
+            self._thrust,
+            self._rate_sp_in,
+            self._g,
+            self._st,
+            self._alloc,
+            self._dt,
+            self._motors,
+        )
         out = self._controls
-        ctl = out.controls
-        if self.armed and self._fly:
-            q, rates = est.attitude_rates()
-            C.inner_loop(
-                q,
-                rates,
-                self._q_sp,
-                self._yaw_rate_ff,
-                self._thrust,
-                self._rate_sp_in,
-                False,
-                self._g,
-                self._st,
-                self._alloc,
-                self._dt,
-                self._motors,
-            )
-            m = self._motors
-            for i in range(self._n):
-                ctl[i] = float(m[i])
-        else:
-            idle = self._g[C.G_IDLE] if self.armed else 0.0
-            for i in range(self._n):
-                ctl[i] = idle
+        out.controls[: self._n] = self._motors.tolist()
         out.time_usec = time_us
         out.mode = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
         return out
+
+    # ------------------------------------------------------------------ compiled control ticks
+    def control_tick_state(self) -> tuple | None:
+        """For a compiled caller that runs the 250 Hz ticks itself (``sitl.embedded``), or None.
+
+        A call of :meth:`update` at a time before ``next_outer_us`` with only HIL_SENSOR and
+        HIL_STATE_QUATERNION (no GPS, no BATTERY_STATUS) does exactly this: the estimator takes the
+        attitude from the record (``estimator.from_hsq_array``), then
+        ``control.control_step(fly, idle, q, rates, q_sp, yaw_rate_ff, thrust, rate_sp_in, g, st,
+        alloc, dt, motors)``. Returns ``(next_outer_us, fly, idle, yaw_rate_ff, thrust, q, rates,
+        q_sp, rate_sp_in, g, st, alloc, dt, motors)``, or None when the estimator has no compiled
+        form. After such ticks call :meth:`finish_control_ticks`.
+        """
+        est = self.estimator
+        if getattr(est, "from_hsq_array", None) is None:
+            return None
+        q, rates = est.attitude_rates()
+        return (
+            self._next_outer_us,
+            self.armed and self._fly,
+            float(self._g[C.G_IDLE]) if self.armed else 0.0,
+            self._yaw_rate_ff,
+            self._thrust,
+            q,
+            rates,
+            self._q_sp,
+            self._rate_sp_in,
+            self._g,
+            self._st,
+            self._alloc,
+            self._dt,
+            self._motors,
+        )
+
+    def finish_control_ticks(self, time_us: int, hil_state_quaternion: HilStateQuaternion) -> None:
+        """After compiled ticks (:meth:`control_tick_state`), the last at ``time_us`` with this record.
+
+        Leaves the autopilot as :meth:`update` would have: estimator state and the reused
+        HilActuatorControls record (the motors of the last tick).
+        """
+        self.time_us = time_us
+        self.estimator.update(time_us, None, None, hil_state_quaternion)
+        out = self._controls
+        out.controls[: self._n] = self._motors.tolist()
+        out.time_usec = time_us
 
     def _battery_update(self, time_us: int, msg: BatteryStatus) -> None:
         b = self.battery

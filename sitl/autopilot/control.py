@@ -344,6 +344,30 @@ def inner_loop(
 
 
 @njit
+def control_step(
+    fly: bool,
+    idle: float,
+    q: np.ndarray,
+    rates: np.ndarray,
+    q_sp: np.ndarray,
+    yaw_rate_ff: float,
+    thrust: float,
+    rate_sp_in: np.ndarray,
+    g: np.ndarray,
+    st: np.ndarray,
+    alloc: np.ndarray,
+    dt: float,
+    out: np.ndarray,
+) -> None:
+    """The 250 Hz part of ``Autopilot.update``: :func:`inner_loop` when flying, else ``idle`` per motor."""
+    if fly:
+        inner_loop(q, rates, q_sp, yaw_rate_ff, thrust, rate_sp_in, False, g, st, alloc, dt, out)
+    else:
+        for i in range(out.shape[0]):
+            out[i] = idle
+
+
+@njit
 def thrust_to_attitude(tx: float, ty: float, tz: float, yaw: float, q_out: np.ndarray) -> float:
     """PX4 bodyzToAttitude: attitude whose -z_body is the thrust vector (NED), heading ``yaw``.
 

@@ -19,8 +19,17 @@ from typing import Protocol
 
 import numpy as np
 
+from sitl.autopilot.jit import njit
 from sitl.autopilot.types import Estimate
-from sitl.messages import HilGps, HilSensor, HilStateQuaternion
+from sitl.messages import (
+    HSQ_ATTITUDE_QUATERNION,
+    HSQ_PITCHSPEED,
+    HSQ_ROLLSPEED,
+    HSQ_YAWSPEED,
+    HilGps,
+    HilSensor,
+    HilStateQuaternion,
+)
 
 _WGS84_A = 6378137.0
 _WGS84_E2 = 6.69437999014e-3
@@ -84,8 +93,25 @@ class Estimator(Protocol):
     def estimate(self) -> Estimate: ...
 
 
+@njit
+def attitude_rates_from_hsq(rec: np.ndarray, q: np.ndarray, rates: np.ndarray) -> None:
+    """Attitude and body rates from a HIL_STATE_QUATERNION array record (``sitl.messages.HSQ_*``).
+
+    What :meth:`GroundTruthEstimator.update` takes from the record each step, for compiled callers.
+    """
+    for i in range(4):
+        q[i] = rec[HSQ_ATTITUDE_QUATERNION + i]
+    rates[0] = rec[HSQ_ROLLSPEED]
+    rates[1] = rec[HSQ_PITCHSPEED]
+    rates[2] = rec[HSQ_YAWSPEED]
+
+
 class GroundTruthEstimator:
     """Estimator from HIL_STATE_QUATERNION (ground truth); position work is done only on demand."""
+
+    # between two updates with a record, compiled control ticks may feed the attitude from HIL_STATE_
+    # QUATERNION array records through attitude_rates_from_hsq (sitl.embedded); update() then follows
+    from_hsq_array = attitude_rates_from_hsq
 
     def __init__(self) -> None:
         self.projection: LocalProjection | None = None

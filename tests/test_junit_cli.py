@@ -1,0 +1,72 @@
+"""``sitl endurance --junit`` and ``sitl fly --junit``: the report validates against the Ant/Jenkins
+schema (tests/data/junit-10.xsd), has one case per standard requirement, and a requirement not met
+exits 1 with one line saying which and by how much."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from lxml import etree as lxml_etree
+
+from sitl.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+XSD = ROOT / "tests" / "data" / "junit-10.xsd"
+MISSION = ROOT / "examples" / "square.waypoints"
+CASES = ["flight_time", "landing_soc", "min_voltage", "no_crash"]
+SHORT = ["--set", "powertrain.initial_soc=0.19"]  # ~60 s of hover down to the low threshold
+
+
+@pytest.fixture(scope="module")
+def schema() -> lxml_etree.XMLSchema:
+    return lxml_etree.XMLSchema(lxml_etree.parse(str(XSD)))
+
+
+def _report(schema: lxml_etree.XMLSchema, path: Path) -> dict[str, ET.Element]:
+    doc = lxml_etree.parse(str(path))
+    assert schema.validate(doc), str(schema.error_log)
+    suite = ET.parse(path).getroot().find("testsuite")
+    assert suite is not None
+    cases = {c.get("name"): c for c in suite.findall("testcase")}
+    assert list(cases) == CASES
+    return cases
+
+
+def test_endurance_junit_passing_and_failing(schema, tmp_path: Path, capsys) -> None:
+    ok, bad = tmp_path / "ok.xml", tmp_path / "bad.xml"
+    rc = main(["endurance", *SHORT, "--junit", str(ok), "--require-flight-time", "0.5",
+               "--require-landing-soc", "5", "--require-min-voltage", "9"])  # fmt: skip
+    out = capsys.readouterr()
+    assert rc == 0 and "requirements  all 4 requirements met" in out.out and out.err == ""
+    cases = _report(schema, ok)
+    assert all(c.find("failure") is None for c in cases.values())
+    rc = main(["endurance", *SHORT, "--junit", str(bad), "--require-flight-time", "10",
+               "--require-landing-soc", "5"])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1
+    assert err[0].startswith("sitl endurance: requirement not met: flight time ")
+    assert "< required 10.0 min (short by " in err[0] and "(landed and disarmed)" in err[0]
+    cases = _report(schema, bad)
+    failure = cases["flight_time"].find("failure")
+    assert failure is not None and failure.get("type") == "RequirementNotMet"
+    assert "short by" in failure.get("message", "")
+    assert [n for n, c in cases.items() if c.find("failure") is not None] == ["flight_time"]
+    props = {p.get("name"): p.get("value") for p in ET.parse(bad).getroot().iter("property")}
+    assert props["flight_time.limit"] == "10.0" and props["flight_time.met"] == "false"
+    assert props["no_crash.met"] == "true" and float(props["no_crash.measured"]) < 2.0  # a soft landing
+
+
+def test_fly_junit_fails_readably_with_a_payload_too_heavy(schema, tmp_path: Path, capsys) -> None:
+    report = tmp_path / "fly.xml"
+    rc = main(["fly", str(MISSION), "--payload-kg", "3", "--duration", "30", "--junit", str(report),
+               "--require-landing-soc", "20"])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and err == [
+        "sitl fly: requirement not met: landing state of charge not measured (required 20.0 %)"
+        " (never took off)"
+    ]
+    cases = _report(schema, report)
+    assert cases["landing_soc"].find("failure") is not None
+    assert cases["no_crash"].find("failure") is None
