@@ -91,15 +91,6 @@ def parts(n: int = 20000) -> dict[str, float]:
         ),
         "sim.set_actuators": _per_call_us(lambda: sim.set_actuators(be._last.controls, True), n),
     }
-    # the hot path: compiled control ticks (sensors + HIL_STATE_QUATERNION + estimator + attitude/rate/
-    # mixer + actuators, physics between), as the scheduler runs them between the Python ticks
-    hot = []
-
-    def hot_ticks() -> None:
-        hot.append(be.run_ticks(sim.time_us, 4))
-
-    # up to 4 ticks per call (3 x 4 physics steps between); calls that hit the 50 Hz step run none
-    out["backend.run_ticks(n=4), compiled ticks (mean per call)"] = _per_call_us(hot_ticks, 2000)
     t0 = time.perf_counter()
     steps = 5000
     sched.run_until(sim.time_us + steps * 4000)
