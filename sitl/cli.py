@@ -20,7 +20,10 @@ from sitl.scenario import ScenarioError, list_scenarios, load_scenario
 from sitl.study.cli import add_study_parser
 from vehicle.airframe import AirframeError
 
-DEFAULT_SCENARIO = "hover"
+DEFAULT_SCENARIO = "hold"  # `sitl run`: take off, hold 5 m, served over MAVLink in real time
+# `sitl run --serve` / `--mission` / `--autopilot px4` without a scenario: the vehicle
+# waits on the ground at home for its ground station, PX4 or mission file
+DEFAULT_GROUND_SCENARIO = "hover"
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 
@@ -130,9 +133,21 @@ def write_json(path: str | Path, doc: Mapping[str, Any]) -> None:
     out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
 
 
+def _default_scenario(args: argparse.Namespace) -> str:
+    """The scenario of a ``sitl run`` that names none (see DEFAULT_SCENARIO)."""
+    waits_on_ground = (
+        getattr(args, "serve", False)
+        or getattr(args, "mission", None)
+        or getattr(args, "autopilot", "embedded") == "px4"
+    )
+    return DEFAULT_GROUND_SCENARIO if waits_on_ground else DEFAULT_SCENARIO
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from bridges.mavlink import cli_serve  # MAVLink serving (issue 4): --serve/--mavlink/--mission/--instance
 
+    if args.scenario is None:
+        args.scenario = _default_scenario(args)
     if cli_serve.wants_serve(args):
         return cli_serve.serve(args)
     from sitl.runner import run_scenario  # imported late: it compiles the kernel
@@ -329,8 +344,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "scenario",
         nargs="?",
-        default=DEFAULT_SCENARIO,
-        help=f"bundled scenario name or path to a .toml (default: {DEFAULT_SCENARIO})",
+        default=None,
+        help=f"bundled scenario name or path to a .toml (default: {DEFAULT_SCENARIO}; with --serve, "
+        f"--mission or --autopilot px4: {DEFAULT_GROUND_SCENARIO} on the ground)",
     )
     run.add_argument("--seed", type=int, help="override scenario.seed")
     run.add_argument("--duration", type=float, help="override scenario.duration_s [s]")

@@ -41,7 +41,7 @@ def test_scenarios_lists_the_bundled_ones(capsys):
 
 def test_run_prints_summary_and_writes_the_documented_log(tmp_path, capsys):
     log = tmp_path / "run.csv"
-    code = main(["run", "--duration", "2", "--quiet", "--log", str(log)])
+    code = main(["run", "hover", "--duration", "2", "--quiet", "--log", str(log)])  # open loop: headless
     out = capsys.readouterr().out
     assert code == 0
     for label in (
@@ -65,3 +65,32 @@ def test_run_prints_summary_and_writes_the_documented_log(tmp_path, capsys):
     assert float(last["time_s"]) == pytest.approx(2.0, abs=0.02)
     assert float(last["battery_soc"]) == pytest.approx(soc_percent / 100.0, abs=1e-3)
     assert float(last["battery_soc"]) < 1.0  # it drew charge
+
+
+def test_default_run_takes_off_holds_and_serves_mavlink(tmp_path, capsys):
+    """`sitl run` with no scenario flies the default `hold` scenario with the embedded autopilot,
+    served over MAVLink (here on a test port): it takes off to 5 m, holds, and prints the summary."""
+    import json
+    import socket
+
+    from pymavlink import mavutil
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    listener = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    out = tmp_path / "summary.json"
+    try:
+        code = main(["run", "--duration", "12", "--speedup", "20", "--quiet", "--json", str(out),
+                     "--mavlink", f"udpout://127.0.0.1:{port}"])  # fmt: skip
+        hb = listener.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+    finally:
+        listener.close()
+    assert code == 0
+    summary = json.loads(out.read_text())
+    assert summary["scenario"] == "hold"
+    assert 4.5 < summary["max_altitude_m"] < 5.5
+    assert 4.5 < summary["final_altitude_m"] < 5.5  # holding, not landed
+    assert hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4
+    printed = capsys.readouterr().out
+    assert "scenario      hold" in printed and "max altitude" in printed

@@ -30,8 +30,8 @@ def _json(path: Path) -> dict:
 
 def test_run_json_has_the_summary_keys_and_the_overrides_apply(tmp_path: Path, capsys) -> None:
     base, heavy = tmp_path / "base.json", tmp_path / "heavy.json"
-    assert main(["run", "--duration", "0.5", "--quiet", "--json", str(base)]) == 0
-    assert main(["run", "--duration", "0.5", "--quiet", "--json", str(heavy), "--payload-kg", "0.5",
+    assert main(["run", "hover", "--duration", "0.5", "--quiet", "--json", str(base)]) == 0
+    assert main(["run", "hover", "--duration", "0.5", "--quiet", "--json", str(heavy), "--payload-kg", "0.5",
                  "--set", "powertrain.battery=shepherd", "--set", "scenario.name=heavy"]) == 0  # fmt: skip
     out = capsys.readouterr().out
     assert "battery shepherd" in out and "scenario      heavy" in out
@@ -41,16 +41,19 @@ def test_run_json_has_the_summary_keys_and_the_overrides_apply(tmp_path: Path, c
         assert doc["interrupted"] is False and doc["sim_time_s"] == 0.5
     assert (a["scenario"], b["scenario"]) == ("hover", "heavy")
     assert b["energy_motors_j"] > a["energy_motors_j"] * 1.05  # carrying 0.5 kg more costs power
-    assert main(["run", "--duration", "0.2", "--quiet", "--airframe", "paper", "--json", str(base)]) == 0
+    assert (
+        main(["run", "hover", "--duration", "0.2", "--quiet", "--airframe", "paper", "--json", str(base)])
+        == 0
+    )
     assert _json(base)["airframe"] == "paper"
 
 
 def test_bad_set_is_refused_with_the_field(capsys) -> None:
-    assert main(["run", "--quiet", "--set", "payload.mas_kg=1"]) == 2
+    assert main(["run", "hover", "--quiet", "--set", "payload.mas_kg=1"]) == 2
     assert "unknown field 'payload.mas_kg' (did you mean: payload.mass_kg" in capsys.readouterr().err
-    assert main(["run", "--quiet", "--set", "payload.mass_kg=-1"]) == 2
+    assert main(["run", "hover", "--quiet", "--set", "payload.mass_kg=-1"]) == 2
     assert "payload.mass_kg = -1" in capsys.readouterr().err
-    assert main(["run", "--quiet", "--set", "payload"]) == 2
+    assert main(["run", "hover", "--quiet", "--set", "payload"]) == 2
     assert "expected KEY=VALUE" in capsys.readouterr().err
 
 

@@ -26,7 +26,10 @@ STATUS_RATE_HZ = 2
 
 def add_run_arguments(run: argparse.ArgumentParser) -> None:
     g = run.add_argument_group("MAVLink (embedded autopilot served to MAVSDK / QGroundControl / MAVProxy)")
-    g.add_argument("--serve", action="store_true", help="serve the vehicle over MAVLink (real time)")
+    g.add_argument("--serve", action="store_true", help="serve the vehicle over MAVLink (real time); "
+                   "the default when the embedded autopilot flies the scenario")  # fmt: skip
+    g.add_argument("--no-serve", action="store_true",
+                   help="fly an autopilot scenario headless, no MAVLink (as fast as possible)")  # fmt: skip
     g.add_argument("--mavlink", action="append", metavar="URL", default=None,
                    help="link URL (repeatable): udpout://host:port, udpin://host:port, tcpin://host:port "
                         "(default udpout://127.0.0.1:14540 and :14550)")  # fmt: skip
@@ -39,11 +42,24 @@ def add_run_arguments(run: argparse.ArgumentParser) -> None:
 
 
 def wants_serve(args: argparse.Namespace) -> bool:
-    if getattr(args, "autopilot", "embedded") != "embedded":
+    """Serve over MAVLink when asked to, or by default when the embedded autopilot flies the scenario.
+
+    An open-loop scenario (no ``[autopilot]`` table: a fixed hover command or a throttle schedule)
+    has nothing a ground station could command, so it runs headless; ``--no-serve`` runs an
+    autopilot scenario headless too (as fast as possible unless paced).
+    """
+    if getattr(args, "autopilot", "embedded") != "embedded" or getattr(args, "no_serve", False):
         return False
-    return bool(
-        getattr(args, "serve", False) or getattr(args, "mavlink", None) or getattr(args, "mission", None)
-    )
+    if getattr(args, "serve", False) or getattr(args, "mavlink", None) or getattr(args, "mission", None):
+        return True
+    from sitl.embedded import autopilot_enabled
+    from sitl.scenario import load_scenario
+
+    # a scenario error is reported by the normal run path, with its field and range
+    try:
+        return autopilot_enabled(load_scenario(getattr(args, "scenario", None) or "hold"))
+    except ValueError:
+        return False
 
 
 def _urls(args: argparse.Namespace, vehicle: int = 0) -> list[str]:
@@ -104,7 +120,41 @@ def _scenario(args: argparse.Namespace, duration_s: float) -> Any:
     overrides: dict[str, Any] = scenario_overrides(args)
     overrides.pop("duration", None)  # ground_scenario's duration below
     name = getattr(args, "scenario", None) or "hover"
+    if getattr(args, "duration", None) is None:
+        from sitl.embedded import autopilot_enabled
+        from sitl.scenario import load_scenario
+
+        # a scenario the autopilot flies (e.g. the default `hold`) runs for its own duration; an
+        # open-loop scenario served on request becomes a vehicle waiting on the ground for an hour
+        own = load_scenario(name, {k: v for k, v in overrides.items() if k != "duration"})
+        if autopilot_enabled(own):
+            duration_s = own.meta.duration_s
     return ground_scenario(name, getattr(args, "duration", None) or duration_s, overrides)
+
+
+def scenario_script_items(scenario: Any) -> list[Any]:
+    """The scenario's ``[autopilot]`` script (take off at ``takeoff_s`` to ``takeoff_alt_m``, then
+    its waypoints) as a mission the served vehicle flies on its own: NAV_TAKEOFF, the waypoints
+    (local NED), and NAV_RETURN_TO_LAUNCH when asked. Empty when the scenario has no script."""
+    from sitl.autopilot.types import MAV_CMD_NAV_TAKEOFF, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem
+    from sitl.embedded import autopilot_enabled, local_mission
+
+    table = scenario.autopilot
+    if not autopilot_enabled(scenario) or table.get("takeoff_s") is None:
+        return []
+    alt = float(table.get("takeoff_alt_m", float("nan")))  # NaN: MIS_TAKEOFF_ALT
+    items = [MissionItem(seq=0, command=MAV_CMD_NAV_TAKEOFF, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, z=alt)]
+    rest = local_mission(
+        table.get("mission", []),
+        float(scenario.initial.position_ned_m[2]),
+        table.get("mission_hold_s", 0.0),
+        table.get("mission_speed_m_s"),
+        bool(table.get("return_after_mission", False)),
+    )
+    for i, item in enumerate(rest, start=1):
+        item.seq = i
+        items.append(item)
+    return items
 
 
 VEHICLE_SPACING_M = 5.0  # [m] east between the vehicles of --vehicles N (vehicle 1 at home)
@@ -312,7 +362,7 @@ def serve(args: argparse.Namespace) -> int:
         return 2
     base = _scenario(args, SERVE_DURATION_S)
     speed = args.speedup if getattr(args, "speedup", None) else 1.0
-    items = _mission_items(args.mission)
+    items = _mission_items(args.mission) or scenario_script_items(base)
     n = args.instance or 0
     scenarios, backends, tlog = [], [], None
     for i in range(count):
