@@ -490,6 +490,9 @@ class SitlInstance:
         served = mavlink_args(flags, self.mavsdk_port, self.gcs_port) if s.serve else []
         self.mavlink_served = bool(served)
         cmd += served
+        if not s.serve and "--no-serve" in flags:
+            # an [autopilot] scenario is served by default: never on the default 14540/14550 in a test
+            cmd += ["--no-serve"]
         cmd += summary_args(flags, self.json_path)
         self.cmd = cmd
         out = open(self.stdout_path, "wb")  # closed in close()
