@@ -1,28 +1,10 @@
-"""The autopilot's own switch between compiled and plain-Python execution.
+"""The autopilot's compile switch: the one in :mod:`sitl.jit` (numba ``njit`` or plain Python).
 
-Same semantics as ``powertrain.jit`` (numba ``njit`` with an on-disk cache; ``SITL_NO_JIT=1`` runs
-the very same functions as Python), duplicated because ``sitl/autopilot/`` must not import
-``powertrain/`` or ``vehicle/`` (layering, docs/ARCHITECTURE.md).
+``sitl/`` keeps its own copy of ``powertrain.jit`` because the autopilot must not import
+``powertrain/`` or ``vehicle/`` (layering, docs/ARCHITECTURE.md); this name stays so the
+autopilot's modules read ``from sitl.autopilot.jit import njit``.
 """
 
-from __future__ import annotations
+from sitl.jit import JIT_ENABLED, njit
 
-import os
-from collections.abc import Callable
-from typing import TypeVar
-
-F = TypeVar("F", bound=Callable)
-
-try:  # numba is a declared dependency; the fallback keeps the code importable without it
-    import numba as _numba
-except ImportError:  # pragma: no cover
-    _numba = None
-
-JIT_ENABLED = _numba is not None and os.environ.get("SITL_NO_JIT", "") not in ("1", "true", "yes")
-
-
-def njit(fn: F) -> F:
-    """Compile ``fn`` in nopython mode with an on-disk cache, or return it unchanged."""
-    if not JIT_ENABLED:
-        return fn
-    return _numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)
+__all__ = ["JIT_ENABLED", "njit"]
