@@ -40,6 +40,9 @@ from sitl.autopilot.types import (
 from sitl.messages import (
     HSQ_SIZE,
     HilActuatorControls,
+    HilStateQuaternion,
+    build_battery_status,
+    build_hil_gps,
     build_messages,
     hil_state_quaternion_into,
     hil_state_quaternion_record,
@@ -51,12 +54,10 @@ from vehicle.kernel import step_many
 from vehicle.layout import A_THROTTLE, MOTOR_MODELS, N_ROTORS, P_ESC_VREF, P_MOTOR_MODEL, R_KQ, R_KT1, R_KT2
 from vehicle.model import hover_point
 from vehicle.sensors import (
-    BATTERY,
-    GPS,
     NOISE_PER_SAMPLE,
-    SS_K,
     SS_NOISE_POS,
-    SS_PERIOD,
+    SV_BATTERY_NEW,
+    SV_GPS_NEW,
     SV_TRUTH_ACCEL,
     SV_TRUTH_ALT,
     SV_TRUTH_IAS,
@@ -68,6 +69,8 @@ from vehicle.sensors import (
     SV_TRUTH_VEL,
     sense_state,
 )
+
+MAV_MODE_FLAG_SAFETY_ARMED = 128  # HIL_ACTUATOR_CONTROLS.mode: armed (as the runner applies it)
 
 AUTOPILOT_KEYS = (
     "enabled",
@@ -256,10 +259,18 @@ def hsq_from_sample_vector(t_us: int, sv: np.ndarray, hsq: np.ndarray) -> None:
     )
 
 
+# why control_ticks stopped (its third result)
+TICKS_DONE = 0  # all n ticks done (no physics after the last)
+TICKS_PYTHON = 1  # at a tick that needs Python: sensed, its HIL_STATE_QUATERNION built, not controlled
+TICKS_STOPPED = 2  # before sensing a tick (noise block short, time went backwards): physics at that tick
+
+
 @njit
 def control_ticks(
     n: int,
     t_us: int,
+    lead_steps: int,
+    resume: bool,
     tick_steps: int,
     dt_us: int,
     x: np.ndarray,
@@ -288,40 +299,44 @@ def control_ticks(
     alloc: np.ndarray,
     dt: float,
     motors: np.ndarray,
-) -> tuple[int, int]:
-    """Up to ``n`` backend ticks from ``t_us`` [µs], ``tick_steps`` physics steps between two of them.
+) -> tuple[int, int, int]:
+    """Up to ``n`` backend ticks, the first after ``lead_steps`` physics steps from ``t_us`` [µs] and
+    ``tick_steps`` physics steps between two of them.
 
-    One tick is what ``on_tick`` + ``apply_actuator_command`` do at a tick where the autopilot needs
-    no Python: sample the sensors (:func:`~vehicle.sensors.sense_state`), build the
-    HIL_STATE_QUATERNION array record, the autopilot's estimator and 250 Hz control step on it
-    (``Autopilot.control_tick_state``), the motor commands onto the actuators
-    (``Simulation.set_actuators``). It stops before a tick at which the autopilot's 50 Hz step is
-    due (``next_outer_us``), GPS or the battery monitor has a new reading (their records go to
-    Python), or the noise block could run short: then the physics has been advanced to that tick.
-    No physics after the n-th tick. Returns (ticks done, time [µs] of the simulation then).
+    One tick is what ``on_tick`` + ``apply_actuator_command`` do: sample the sensors
+    (:func:`~vehicle.sensors.sense_state`), build the HIL_STATE_QUATERNION array record, the
+    autopilot's estimator and 250 Hz control step on it (``Autopilot.control_tick_state``), the motor
+    commands onto the actuators (``Simulation.set_actuators``). A tick at which the autopilot needs
+    Python (its 50 Hz step is due at ``next_outer_us``, or GPS or the battery monitor has a new
+    reading: their records are built in Python) is sensed and its record built, then it returns
+    ``TICKS_PYTHON``; the caller does ``Autopilot.update_before_control`` and calls again with
+    ``resume``, which starts with that tick's control step. It returns ``TICKS_STOPPED`` before
+    sensing a tick when the noise block could run short (or the sensor time would go backwards).
+    No physics after the n-th tick.
+    Returns (ticks done, time [µs] of the simulation then, why it stopped: ``TICKS_*``).
     """
-    per_gps = int(ss[SS_PERIOD + GPS])
-    per_bat = int(ss[SS_PERIOD + BATTERY])
     done = 0
-    while done < n:
-        if t_us >= next_outer_us:
-            break
-        if t_us // per_gps != ss[SS_K + GPS] or t_us // per_bat != ss[SS_K + BATTERY]:
-            break
-        if ss[SS_NOISE_POS] + NOISE_PER_SAMPLE > noise.shape[0]:
-            break
-        if sense_state(t_us, x, aux, p, tv, ss, sv, noise):
-            break
-        hsq_from_sample_vector(t_us, sv, hsq)
+    if lead_steps > 0:
+        t_us = step_many(x, aux, p, rot, ocv_soc, ocv_v, t_us, dt_us, lead_steps)
+    while True:
+        if resume:
+            resume = False
+        else:
+            if ss[SS_NOISE_POS] + NOISE_PER_SAMPLE > noise.shape[0]:
+                return done, t_us, TICKS_STOPPED
+            if sense_state(t_us, x, aux, p, tv, ss, sv, noise):
+                return done, t_us, TICKS_STOPPED
+            hsq_from_sample_vector(t_us, sv, hsq)
+            if t_us >= next_outer_us or sv[SV_GPS_NEW] > 0.5 or sv[SV_BATTERY_NEW] > 0.5:
+                return done, t_us, TICKS_PYTHON
         attitude_rates_from_hsq(hsq, q, rates)
         control_step(fly, idle, q, rates, q_sp, yaw_rate_ff, thrust, rate_sp_in, g, st, alloc, dt, motors)
         for k in range(N_ROTORS):
             aux[A_THROTTLE + k] = throttle_command(motors[k], failed[k])
         done += 1
         if done == n:
-            break
+            return done, t_us, TICKS_DONE
         t_us = step_many(x, aux, p, rot, ocv_soc, ocv_v, t_us, dt_us, tick_steps)
-    return done, t_us
 
 
 class EmbeddedAutopilotBackend:
@@ -383,46 +398,91 @@ class EmbeddedAutopilotBackend:
     def run_ticks(self, time_us: int, n: int) -> int:
         """The scheduler's hot path: up to ``n`` ticks at ``rate_hz`` from ``time_us``, physics between.
 
+        The simulation may be behind ``time_us`` (whole physics steps): it is advanced there first.
         Each tick equals ``on_tick`` followed by the runner's ``apply_actuator_command``, with the
-        physics steps between the ticks (:func:`control_ticks`, one compiled call); the HIL_SENSOR,
-        HIL_GPS and BATTERY_STATUS records are not built at these ticks (the autopilot's estimator
-        reads HIL_STATE_QUATERNION only, and ticks with new GPS or battery readings run in Python).
-        Returns the ticks done (0 when the next tick needs Python: script pending, 50 Hz step due).
+        physics steps between the ticks, all in :func:`control_ticks` (compiled, several ticks in one
+        call) except the autopilot's Python part at the ticks that need it (its 50 Hz step, a new GPS
+        or battery reading: :meth:`_python_part`). The HIL_SENSOR record is not built on this path
+        (the estimator that runs on HIL_STATE_QUATERNION arrays reads nothing else but HIL_GPS for its
+        fix); HIL_GPS and BATTERY_STATUS are, at the ticks with a new reading.
+        Returns the ticks done (0 when the next tick needs the full ``on_tick``: script pending, no
+        compiled estimator; fewer than ``n`` when the noise block ran short).
         """
         sim = self.sim
-        if not self._script_done or self._last is None or n <= 0 or sim.time_us != time_us:
+        dt_us = sim.physics_dt_us
+        lead = (time_us - sim.time_us) // dt_us  # physics steps to the first tick
+        if not self._script_done or self._last is None or n <= 0 or lead < 0:
             return 0
         ap = self.autopilot
         state = ap.control_tick_state()
-        if state is None or time_us >= state[0]:  # the 50 Hz step is due: Python
+        if state is None:
             return 0
         sensors = sim.sensors
         noise = sensors.ensure_noise(NOISE_PER_SAMPLE * n)
-        steps = 1_000_000 // self.rate_hz // sim.physics_dt_us
-        done, t_end = control_ticks(
-            n,
-            time_us,
-            steps,
-            sim.physics_dt_us,
-            sim.x,
-            sim.aux,
-            sim.p,
-            sim.rot,
-            sim.ocv_soc,
-            sim.ocv_v,
-            sensors._tv,
-            sensors.state,
-            sensors.values,
-            noise,
-            self._hsq,
-            np.array(sim.motor_failed, dtype=np.bool_),
-            *state,
-        )
-        sim.time_us = t_end
-        if done:
-            last_us = time_us + (done - 1) * steps * sim.physics_dt_us
-            ap.finish_control_ticks(last_us, hil_state_quaternion_record(self._hsq))
+        steps = 1_000_000 // self.rate_hz // dt_us
+        failed = np.array(sim.motor_failed, dtype=np.bool_)
+        hsq = self._hsq
+        done = 0
+        t = sim.time_us
+        resumed = None  # the record of the tick control_ticks resumes at
+        while True:
+            k, t, why = control_ticks(
+                n - done,
+                t,
+                lead,
+                resumed is not None,
+                steps,
+                dt_us,
+                sim.x,
+                sim.aux,
+                sim.p,
+                sim.rot,
+                sim.ocv_soc,
+                sim.ocv_v,
+                sensors._tv,
+                sensors.state,
+                sensors.values,
+                noise,
+                hsq,
+                failed,
+                *state,
+            )
+            if why != TICKS_PYTHON:
+                break
+            done += k  # those k ticks need no finish_control_ticks: the Python part supersedes it
+            sim.time_us = t
+            resumed = self._python_part(t)
+            state = ap.control_tick_state()
+            lead = 0
+        done += k
+        sim.time_us = t
+        if k:
+            last_us = t if why == TICKS_DONE else t - steps * dt_us
+            # the last tick was the resumed one: its record is the one the autopilot got
+            rec = resumed if k == 1 and resumed is not None else hil_state_quaternion_record(hsq)
+            ap.finish_control_ticks(last_us, rec)
         return done
+
+    def _python_part(self, time_us: int) -> HilStateQuaternion:
+        """The autopilot's part of ``on_tick`` at a tick :func:`control_ticks` has sensed, up to the
+        control step (``Autopilot.update_before_control``), and the arming state onto the simulation.
+        Returns the HIL_STATE_QUATERNION record it gave the autopilot.
+        """
+        sim = self.sim
+        sensors = sim.sensors
+        sv = sensors.values
+        hil_gps = battery = None
+        if sv[SV_GPS_NEW] > 0.5 or sv[SV_BATTERY_NEW] > 0.5:
+            sample = sensors.current_sample(time_us)
+            hil_gps, battery = build_hil_gps(sample), build_battery_status(sample)
+        ap = self.autopilot
+        hsq = hil_state_quaternion_record(self._hsq)
+        ap.update_before_control(time_us, None, hil_gps, hsq, battery)
+        if self.keep_events and ap._events:
+            for sev, text in ap.pop_events():
+                self.events.append((time_us, sev, text))
+        sim.set_armed(bool(self._last.mode & MAV_MODE_FLAG_SAFETY_ARMED))
+        return hsq
 
     # --- the scenario's script
     def _script(self, time_us: int) -> None:

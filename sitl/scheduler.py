@@ -7,12 +7,15 @@ error), and its next firing is counted in ticks, so nothing drifts.
 
 Hot tasks: a periodic task whose function has a ``run_ticks(time_us, n) -> int`` attribute (the
 embedded autopilot's backend task, see ``sitl.runner.backend_task``) may run its own firings: when it
-is the only task due at a tick, the scheduler asks it for up to ``n`` firings in a row, as many as fit
-before the next firing of any other task (and the end). ``run_ticks`` must do exactly what ``n`` calls
-of the function with the physics steps between them would do, advancing the simulation itself, and
-may stop early (it returns how many it did; the scheduler then fires the task normally). So the
-other tasks keep their rates and order; ``should_stop`` is evaluated after each firing of the other
-tasks and after each such run (a condition on the vehicle state alone is seen at that granularity).
+is the first task due at the next tick where any is due, the scheduler asks it for up to ``n``
+firings in a row from that tick (``time_us``), as many as fit before the next firing of any other
+task (and the end). ``run_ticks`` must do exactly what the physics steps up to ``time_us`` (the
+simulation may still be behind it: nothing else is due in between) and then ``n`` calls of the
+function with the physics steps between them would do, advancing the simulation itself, and may
+stop early (it returns how many it did; the scheduler then fires the task normally, after advancing
+the simulation to ``time_us`` if ``run_ticks`` did not). So the other tasks keep their rates and
+order; ``should_stop`` is evaluated after each firing of the other tasks and after each such run (a
+condition on the vehicle state alone is seen at that granularity).
 """
 
 from __future__ import annotations
@@ -70,49 +73,53 @@ class Scheduler:
         sim = self.sim
         dt = sim.physics_dt_us
         end_tick = end_us // dt
+        tasks = self._tasks
+        now = sim.time_us // dt
+        now = self._advance(now, now, end_tick)
         while True:
-            now = sim.time_us // dt
-            now = self._run_hot(now, end_tick)
-            for task in list(self._tasks):
+            for task in list(tasks):
                 if task.next_tick <= now:
                     task.fn(sim.time_us)
                     if task.period_ticks:
                         task.next_tick = now + task.period_ticks
                     else:
-                        self._tasks.remove(task)
+                        tasks.remove(task)
             if now >= end_tick or (should_stop is not None and should_stop()):
                 return
-            nxt = min((t.next_tick for t in self._tasks), default=end_tick)
-            sim.step(max(1, min(nxt, end_tick) - now))
+            nxt = min((t.next_tick for t in tasks), default=end_tick)
+            now = self._advance(now, max(now + 1, min(nxt, end_tick)), end_tick)
 
-    def _run_hot(self, now: int, end_tick: int) -> int:
-        """If the first task due at tick ``now`` is hot, let it run its firings; returns the tick then.
+    def _advance(self, now: int, due: int, end_tick: int) -> int:
+        """From tick ``now`` to ``due`` (the next tick where a task may be due); returns the tick then.
 
-        Its firings are at ``now + k * period`` before any earlier-registered task is due and up to the
-        next firing of a later-registered task (it fires first at a shared tick) or the end.
+        If the first task due at ``due`` is hot, it runs its firings from there (its ``run_ticks``
+        advances the simulation to ``due`` first): at ``due + k * period`` before any earlier-registered
+        task is due and up to the next firing of a later-registered task (it fires first at a shared
+        tick) or the end. Otherwise the simulation is advanced to ``due``.
         """
+        sim = self.sim
         hot = None
         before = after = end_tick
         for task in self._tasks:
             if hot is None:
-                if task.next_tick <= now:
+                if task.next_tick <= due:
                     if task.run_ticks is None or task.period_ticks == 0:
-                        return now
+                        break
                     hot = task
                 elif task.next_tick <= before:
                     before = task.next_tick - 1
             elif task.next_tick < after:
                 after = task.next_tick
-        if hot is None:
-            return now
         last = before if before < after else after
-        if last < now:
-            return now
-        n = (last - now) // hot.period_ticks + 1
-        done = hot.run_ticks(self.sim.time_us, n)
-        if done == 0:
-            return now
-        now = self.sim.time_us // self.sim.physics_dt_us
-        # all n done: the last firing was at `now`; else the next one is due at `now`
-        hot.next_tick = now + hot.period_ticks if done == n else now
-        return now
+        if hot is not None and last >= due:
+            dt = sim.physics_dt_us
+            n = (last - due) // hot.period_ticks + 1
+            done = hot.run_ticks(due * dt, n)
+            now = sim.time_us // dt
+            if done:
+                # all n done: the last firing was at `now`; else the next one is due at `now`
+                hot.next_tick = now + hot.period_ticks if done == n else now
+                return now
+        if due > now:
+            sim.step(due - now)
+        return due

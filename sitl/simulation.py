@@ -128,7 +128,8 @@ class Simulation:
         )
         self._wind_rng = np.random.default_rng(seeds[1])
         self._gust = np.zeros(3)
-        self.p[P_WIND : P_WIND + 3] = scenario.wind.velocity_ned_m_s
+        self._wind_mean = np.array(scenario.wind.velocity_ned_m_s, dtype=np.float64)
+        self.p[P_WIND : P_WIND + 3] = self._wind_mean
         self.payload_attached = False
         self.armed = False
         # failure injection (MAV_CMD_INJECT_FAILURE from bridges/mavlink): a failed motor gets 0 command
@@ -140,6 +141,10 @@ class Simulation:
         aux, failed = self.aux, self.motor_failed
         for k in range(N_ROTORS):
             aux[A_THROTTLE + k] = throttle_command(float(controls[k]), failed[k])
+        self.set_armed(armed)
+
+    def set_armed(self, armed: bool) -> None:
+        """The arming state alone (the motor commands in force stay)."""
         self.armed = bool(armed)
         self.p[P_ARMED] = 1.0 if armed else 0.0
 
@@ -184,7 +189,7 @@ class Simulation:
             self._gust = a * self._gust + w.gust_std_m_s * math.sqrt(1.0 - a * a) * self._wind_rng.normal(
                 size=3
             )
-        self.p[P_WIND : P_WIND + 3] = np.asarray(w.velocity_ned_m_s) + self._gust
+        self.p[P_WIND : P_WIND + 3] = self._wind_mean + self._gust
 
     # --- stepping -------------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:

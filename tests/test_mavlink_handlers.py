@@ -507,3 +507,31 @@ def test_ftp_requests_are_naked(h, opcode, error):
     seq, session, op, size, req_op = struct.unpack_from("<HBBBB", bytes(nak.payload))
     assert (seq, session, op, size, req_op) == (42, 3, 129, 1, opcode)
     assert nak.payload[12] == error
+
+
+def test_do_orbit_command_int_and_long_pass_nan_through(h):
+    # MAVSDK do_orbit: COMMAND_INT, GLOBAL_INT, p1 radius, p2 velocity, p3 yaw behaviour, z AMSL
+    msg = mavlink2.MAVLink_command_int_message(1, 1, 5, mavlink2.MAV_CMD_DO_ORBIT, 0, 0, -5.0, 2.0, 1.0, NAN,
+                                               473978000, 85456000, 500.0)  # fmt: skip
+    assert of_type(h.handle(msg), "COMMAND_ACK")[0].result == ACCEPTED
+    (args, kw), = h.ap.called("orbit")  # fmt: skip
+    assert args[:2] == (-5.0, 2.0) and kw == {"yaw_behaviour": 1.0}
+    assert args[2:] == (pytest.approx(47.3978), pytest.approx(8.5456), 500.0)
+    # NaN everything (INT32_MAX centre): the autopilot decides (current orbit / defaults / position)
+    msg = mavlink2.MAVLink_command_int_message(1, 1, 5, mavlink2.MAV_CMD_DO_ORBIT, 0, 0, NAN, NAN, NAN, NAN,
+                                               2147483647, 2147483647, NAN)  # fmt: skip
+    h.handle(msg)
+    args, kw = h.ap.called("orbit")[1]
+    assert all(math.isnan(v) for v in args) and math.isnan(kw["yaw_behaviour"])
+    # MAVSDK 4.0.5 do_orbit: frame 3 (its CommandInt default) but z AMSL, as PX4 reads it
+    msg = mavlink2.MAVLink_command_int_message(1, 1, 3, mavlink2.MAV_CMD_DO_ORBIT, 0, 0, 5.0, 2.0, 0.0, NAN,
+                                               473978000, 85456000, 494.0)  # fmt: skip
+    h.handle(msg)
+    assert h.ap.called("orbit")[2][0][4] == 494.0
+    # MAVProxy "long DO_ORBIT 5 2": zeros for the centre and z -> current position and altitude
+    h.ap.results["orbit"] = CommandResult(DENIED, "Orbit denied: not flying")
+    ack, out = h.command(mavlink2.MAV_CMD_DO_ORBIT, 5, 2)
+    assert ack.result == DENIED
+    assert [s.text for s in of_type(out, "STATUSTEXT")] == ["Orbit denied: not flying"]
+    args, kw = h.ap.called("orbit")[3]
+    assert args[:2] == (5.0, 2.0) and all(math.isnan(v) for v in args[2:]) and kw == {"yaw_behaviour": 0.0}

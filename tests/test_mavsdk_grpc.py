@@ -138,3 +138,44 @@ def test_mavsdk_grpc_mission_rtl_then_offboard():
     assert out["finished"]
     assert out["offboard_down"] < -4.0
     assert str(out["flight_mode"]) == "OFFBOARD"
+
+
+async def _orbit(udp_port: int, grpc_port: int) -> dict:
+    from mavsdk_grpc.action import ActionError, OrbitYawBehavior
+
+    drone = await _connect(udp_port, grpc_port)
+    home = await _until(drone.telemetry.home(), lambda h: True, 10)
+    centre = (home.latitude_deg + 5e-5, home.longitude_deg, home.absolute_altitude_m + 6.0)  # 5.6 m N
+    out: dict = {}
+    try:
+        await drone.action.do_orbit(5.0, 2.0, OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER, *centre)
+    except ActionError as exc:
+        out["ground"] = str(exc._result.result)
+    await drone.action.arm()
+    await drone.action.takeoff()
+    await _until(drone.telemetry.flight_mode(), lambda m: str(m) == "HOLD", 60)
+    await drone.action.do_orbit(5.0, 2.0, OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER, *centre)
+    out["mode"] = str(await _until(drone.telemetry.flight_mode(), lambda m: str(m) != "HOLD", 10))
+    await _until(drone.telemetry.position(), lambda p: p.relative_altitude_m > 5.5, 30)
+    alts: list[float] = []
+    await _until(
+        drone.telemetry.position(), lambda p: alts.append(p.relative_altitude_m) or len(alts) > 20, 30
+    )
+    out["alt_max"] = max(alts)
+    await drone.action.return_to_launch()
+    out["mode_after"] = str(await _until(drone.telemetry.flight_mode(), lambda m: str(m) != "POSCTL", 10))
+    return out
+
+
+@pytest.mark.timeout(120)
+def test_mavsdk_grpc_do_orbit_shows_posctl():
+    """do_orbit (COMMAND_INT, frame 3 but z AMSL): denied on the ground; in flight the heartbeat's
+    POSCTL/ORBIT (3/1) shows as POSCTL (MAVSDK decodes the main mode only); RTL leaves it."""
+    udp_port, grpc_port = free_port(), free_port(socket.SOCK_STREAM)
+    with ServedVehicle([f"udpout://127.0.0.1:{udp_port}"], speedup=SPEEDUP) as v:
+        out = asyncio.run(_orbit(udp_port, grpc_port))
+    assert v.error is None
+    assert out["ground"] == "COMMAND_DENIED"
+    assert out["mode"] == "POSCTL"
+    assert out["alt_max"] < 6.5  # 6 m above home, not 6 m + home altitude
+    assert out["mode_after"] == "RETURN_TO_LAUNCH"

@@ -132,10 +132,17 @@ def do_change_speed(ctx: Any, c: Command) -> Result:
 
 
 def do_orbit(ctx: Any, c: Command) -> Result:
-    radius = c.p1 if math.isfinite(c.p1) else 10.0
-    velocity = c.p2 if math.isfinite(c.p2) else 2.0
-    lat, lon, alt = ctx.fill_position(c.lat_deg, c.lon_deg, c.alt_m)
-    return _res(ctx.ap.orbit(radius, velocity, lat, lon, alt))
+    """p1 radius (< 0 counter-clockwise), p2 velocity, p3 ORBIT_YAW_BEHAVIOUR, x/y/z centre.
+
+    z is AMSL whatever the frame, as PX4 reads it: MAVSDK's do_orbit sends COMMAND_INT with frame 3
+    (GLOBAL_RELATIVE_ALT, its CommandInt default) and z = absolute altitude (observed with 4.0.5);
+    QGC sends frame 0 with AMSL. NaN (or INT32_MAX x/y) goes through as NaN: the autopilot keeps the
+    current orbit's value or uses its defaults / the current position. z = 0 with no centre (MAVProxy
+    ``long DO_ORBIT 5 2``) means the current altitude too. p4 (orbits) is ignored: orbit forever."""
+    alt = c.raw_z
+    if math.isnan(c.lat_deg) and alt == 0.0:
+        alt = math.nan
+    return _res(ctx.ap.orbit(c.p1, c.p2, c.lat_deg, c.lon_deg, alt, yaw_behaviour=c.p3))
 
 
 def mission_start(ctx: Any, c: Command) -> Result:

@@ -23,6 +23,12 @@ Mode semantics (PX4 custom modes, mavlink-protocol.md A.b):
   horizontal position; on touchdown disarm after COM_DISARM_LAND.
 - OFFBOARD (6/0): position, velocity or attitude setpoints; entering needs a setpoint younger than
   COM_OF_LOSS_T; when they stop for COM_OF_LOSS_T the vehicle holds.
+- ORBIT (3/1, PX4's POSCTL sub-mode ORBIT; entered by :meth:`Autopilot.orbit` / DO_ORBIT only):
+  fly to the nearest point of the circle, then around it (geometry in ``orbit.py``); any other
+  mode command leaves it.
+
+Home is set at the first valid position estimate and again at arming on the ground (unless set by
+:meth:`Autopilot.set_home`), as PX4 does.
 
 Battery failsafe (COM_LOW_BAT_ACT, default 1): low -> warning + RETURN; critical -> LAND;
 emergency -> LAND now (then only LAND is accepted). Events go to :meth:`pop_events`.
@@ -36,6 +42,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from sitl.autopilot import control as C
+from sitl.autopilot import orbit as orbit_geom
 from sitl.autopilot.battery import (
     WARNING_CRITICAL,
     WARNING_EMERGENCY,
@@ -52,6 +59,7 @@ from sitl.autopilot.types import (
     GLOBAL_FRAMES,
     MAIN_AUTO,
     MAIN_OFFBOARD,
+    MAIN_POSCTL,
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_DELAY,
     MAV_CMD_NAV_LAND,
@@ -86,6 +94,7 @@ from sitl.autopilot.types import (
     SUB_LAND,
     SUB_LOITER,
     SUB_MISSION,
+    SUB_ORBIT,
     SUB_READY,
     SUB_RTL,
     SUB_TAKEOFF,
@@ -108,6 +117,7 @@ MISSION = (MAIN_AUTO, SUB_MISSION)
 RTL = (MAIN_AUTO, SUB_RTL)
 LAND = (MAIN_AUTO, SUB_LAND)
 OFFBOARD = (MAIN_OFFBOARD, 0)
+ORBIT = (MAIN_POSCTL, SUB_ORBIT)
 
 _LANDED_VZ = 0.3  # [m/s] land detector: vertical speed below this ...
 _LANDED_VXY = 0.5  # [m/s] ... horizontal speed below this ...
@@ -191,6 +201,9 @@ class Autopilot:
         self._ob_q = np.array([1.0, 0.0, 0.0, 0.0])
         self._ob_thrust = 0.0
         self._ob_time_us: int | None = None
+        # orbit (sitl.autopilot.orbit); _orbit_t0_us None = still flying to the circle
+        self._orbit: orbit_geom.Orbit | None = None
+        self._orbit_t0_us: int | None = None
         # failsafes and events
         self._events: list[tuple[int, str]] = []
         self.failsafe = {
@@ -254,15 +267,8 @@ class Autopilot:
 
         The returned record is reused by the next call (copy ``controls`` if you keep it).
         """
-        self.time_us = time_us
-        est = self.estimator
-        est.update(time_us, hil_sensor, hil_gps, hil_state_quaternion)
-        if battery_status is not None:
-            self._battery_update(time_us, battery_status)
-        if time_us >= self._next_outer_us:
-            self._next_outer_us = time_us + self._outer_period_us - self._outer_period_us // 10
-            self._outer_step(time_us)
-        q, rates = est.attitude_rates()
+        self.update_before_control(time_us, hil_sensor, hil_gps, hil_state_quaternion, battery_status)
+        q, rates = self.estimator.attitude_rates()
         C.control_step(
             self.armed and self._fly,
             float(self._g[C.G_IDLE]) if self.armed else 0.0,
@@ -281,8 +287,30 @@ class Autopilot:
         out = self._controls
         out.controls[: self._n] = self._motors.tolist()
         out.time_usec = time_us
-        out.mode = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
         return out
+
+    def update_before_control(
+        self,
+        time_us: int,
+        hil_sensor: HilSensor | None,
+        hil_gps: HilGps | None,
+        hil_state_quaternion: HilStateQuaternion | None,
+        battery_status: BatteryStatus | None,
+    ) -> None:
+        """What :meth:`update` does before its 250 Hz control step: estimator, battery, the 50 Hz step
+        when due, and the armed flag of the returned record. A compiled caller that runs that control
+        step itself (:meth:`control_tick_state`) follows with :meth:`finish_control_ticks`.
+        """
+        self.time_us = time_us
+        self.estimator.update(time_us, hil_sensor, hil_gps, hil_state_quaternion)
+        if battery_status is not None:
+            self._battery_update(time_us, battery_status)
+        if time_us >= self._next_outer_us:
+            self._next_outer_us = time_us + self._outer_period_us - self._outer_period_us // 10
+            self._outer_step(time_us)
+        self._controls.mode = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+            MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
+        )
 
     # ------------------------------------------------------------------ compiled control ticks
     def control_tick_state(self) -> tuple | None:
@@ -294,7 +322,8 @@ class Autopilot:
         ``control.control_step(fly, idle, q, rates, q_sp, yaw_rate_ff, thrust, rate_sp_in, g, st,
         alloc, dt, motors)``. Returns ``(next_outer_us, fly, idle, yaw_rate_ff, thrust, q, rates,
         q_sp, rate_sp_in, g, st, alloc, dt, motors)``, or None when the estimator has no compiled
-        form. After such ticks call :meth:`finish_control_ticks`.
+        form. After such ticks call :meth:`finish_control_ticks`. At a tick with GPS, BATTERY_STATUS
+        or the 50 Hz step, :meth:`update_before_control` followed by that control step is the same.
         """
         est = self.estimator
         if getattr(est, "from_hsq_array", None) is None:
@@ -387,6 +416,13 @@ class Autopilot:
             return pos.copy() if np.all(np.isfinite(pos)) else np.zeros(3)
         return self._home_ned
 
+    def _set_home_here(self, pos: np.ndarray) -> None:
+        proj = self.estimator.projection
+        if proj is not None and np.all(np.isfinite(pos)):
+            self._home_ned = pos.copy()
+            lat, lon, alt = proj.to_geodetic(*pos)
+            self._home_geo = (float(lat), float(lon), float(alt))
+
     def _alt_rel(self) -> float:
         pos, _ = self._pos_vel()
         return float(self._home()[2] - pos[2])
@@ -445,10 +481,14 @@ class Autopilot:
 
     def _outer_step(self, time_us: int) -> None:
         pos, vel = self._pos_vel()
-        if not self.estimator.valid or not np.all(np.isfinite(pos)):
+        if not self.estimator.valid or not (
+            math.isfinite(pos[0]) and math.isfinite(pos[1]) and math.isfinite(pos[2])
+        ):
             self._fly = False
             return
         self._land_detector(time_us, vel)
+        if self._home_ned is None:
+            self._set_home_here(pos)  # PX4: home at the first valid position
         if not self.armed:
             self._fly = False
             self._thrust = 0.0
@@ -477,6 +517,8 @@ class Autopilot:
             fly = self._mission_step(time_us, pos) or fly
         elif mode == OFFBOARD:
             fly = self._offboard_step(time_us, pos) or fly
+        elif mode == ORBIT:
+            self._orbit_step(time_us, pos, vel)
         if self.landed and mode in (LAND, HOLD, READY) or (mode == RTL and self.landed):
             fly = False
         if self.landed:
@@ -735,13 +777,8 @@ class Autopilot:
         self.armed = True
         self._has_flown = False
         self._battery_level_acted = self.battery.warning
-        if not self._home_user or self._home_ned is None:
-            pos, _ = self._pos_vel()
-            if np.all(np.isfinite(pos)):
-                self._home_ned = pos.copy()
-                proj = self.estimator.projection
-                if proj is not None:
-                    self._home_geo = proj.to_geodetic(*pos)
+        if self._home_ned is None or (self.landed and not self._home_user):
+            self._set_home_here(self._pos_vel()[0])  # PX4 re-homes at arming on the ground
         self._reset_integrators()
         self._st[C.S_INIT] = 0.0
         self._pst[C.P_INIT] = 0.0
@@ -874,9 +911,100 @@ class Autopilot:
         return ACCEPTED
 
     def orbit(
-        self, radius_m: float, velocity_m_s: float, lat_deg: float, lon_deg: float, alt_amsl_m: float
+        self,
+        radius_m: float | None,
+        velocity_m_s: float | None,
+        lat_deg: float | None,
+        lon_deg: float | None,
+        alt_amsl_m: float | None,
+        yaw_behaviour: int | float | None = 0,
     ) -> CommandResult:
-        return CommandResult(MAV_RESULT_UNSUPPORTED, "Orbit not supported by the embedded autopilot yet")
+        """Orbit the centre (MAV_CMD_DO_ORBIT); needs to be flying.
+
+        NaN/None: radius and velocity -> the current orbit's, else MC_ORBIT_RAD_DEF /
+        MC_ORBIT_VEL_DEF; centre -> the current orbit's, else the current position; altitude -> the
+        current altitude; ``yaw_behaviour`` (ORBIT_YAW_BEHAVIOUR) -> MC_ORBIT_YAW_MOD. A negative
+        radius or velocity orbits counter-clockwise seen from above. The speed is limited to
+        MPC_XY_VEL_MAX and sqrt(3 m/s^2 * radius).
+        """
+        p, cur = self.params, (self._orbit if self.mode == ORBIT else None)
+
+        def given(v: float | None) -> bool:
+            return v is not None and math.isfinite(v)
+
+        if not self.armed or self.landed:
+            return CommandResult(MAV_RESULT_DENIED, "Orbit denied: not flying")
+        if self.failsafe["battery_critical"] or self.failsafe["battery_emergency"]:
+            return CommandResult(MAV_RESULT_DENIED, "Orbit denied: battery failsafe")
+        proj = self.estimator.projection
+        if proj is None:
+            return CommandResult(MAV_RESULT_TEMPORARILY_REJECTED, "Orbit denied: no position")
+        if given(radius_m):
+            radius = float(radius_m)
+        else:
+            radius = math.copysign(cur.radius, cur.speed) if cur else p["MC_ORBIT_RAD_DEF"]
+        if not orbit_geom.RADIUS_MIN_M <= abs(radius) <= p["MC_ORBIT_RAD_MAX"]:
+            return CommandResult(
+                MAV_RESULT_DENIED,
+                f"Orbit denied: radius {abs(radius):g} m outside {orbit_geom.RADIUS_MIN_M:g}.."
+                f"{p['MC_ORBIT_RAD_MAX']:g} m (MC_ORBIT_RAD_MAX)",
+            )
+        if given(velocity_m_s):
+            velocity = float(velocity_m_s)
+        else:
+            velocity = abs(cur.speed) if cur else p["MC_ORBIT_VEL_DEF"]
+        yb = int(yaw_behaviour) if given(yaw_behaviour) else int(p["MC_ORBIT_YAW_MOD"])  # type: ignore[arg-type]
+        if yb not in orbit_geom.YAW_BEHAVIOURS:
+            return CommandResult(MAV_RESULT_DENIED, f"Orbit denied: yaw behaviour {yb} unknown")
+        if yb == orbit_geom.YAW_UNCHANGED:
+            yb = cur.yaw_behaviour if cur else int(p["MC_ORBIT_YAW_MOD"])
+        pos, vel = self._pos_vel()
+        if given(lat_deg) and given(lon_deg):
+            cn, ce, _ = proj.to_ned(float(lat_deg), float(lon_deg), proj.alt_m)  # type: ignore[arg-type]
+        elif cur:
+            cn, ce = cur.centre_n, cur.centre_e
+        else:
+            cn, ce = float(pos[0]), float(pos[1])
+        down = proj.alt_m - float(alt_amsl_m) if given(alt_amsl_m) else float(pos[2])  # type: ignore[arg-type]
+        speed = orbit_geom.signed_speed(radius, velocity)
+        vmax = orbit_geom.speed_limit(radius, p["MPC_XY_VEL_MAX"])
+        speed = max(-vmax, min(vmax, speed))
+        yaw = self._yaw()
+        theta0 = orbit_geom.start_angle(cn, ce, float(pos[0]), float(pos[1]), yaw)
+        self._orbit = orbit_geom.Orbit(
+            cn, ce, down, abs(radius), speed, yb, theta0,
+            v0=0.0, initial_yaw=cur.initial_yaw if cur else yaw,
+        )  # fmt: skip
+        self._orbit_t0_us = None
+        if self.mode != ORBIT:
+            self._enter_mode(ORBIT)
+        return ACCEPTED
+
+    def _orbit_step(self, time_us: int, pos: np.ndarray, vel: np.ndarray) -> None:
+        """ORBIT at 50 Hz: fly to the start point, then follow ``orbit.setpoint`` in time."""
+        o = self._orbit
+        if o is None:
+            self._enter_mode(HOLD)
+            return
+        if self._orbit_t0_us is None:
+            dxy, dz = orbit_geom.distance_to_start(o, float(pos[0]), float(pos[1]), float(pos[2]))
+            if dxy > 0.3 or dz > 0.5:
+                n, e = orbit_geom.point(o, o.theta0)
+                self._sp_pos = np.array([n, e, o.down])
+                self._sp_vel = _nan3()
+                self._sp_yaw = orbit_geom.approach_yaw(o)
+                self._speed_xy = self._xy_speed()
+                return
+            v0 = orbit_geom.tangential_speed(o.theta0, float(vel[0]), float(vel[1]))
+            self._orbit = o = orbit_geom.with_start_speed(o, v0)
+            self._orbit_t0_us = time_us
+        t = (time_us - self._orbit_t0_us) * 1e-6
+        sp = orbit_geom.setpoint(o, t, self.params["MPC_XY_VEL_P_ACC"], self.params["MPC_XY_VEL_D_ACC"])
+        self._sp_pos = np.array([sp.pos_n, sp.pos_e, sp.pos_d])
+        self._sp_vel = np.array([sp.vel_n, sp.vel_e, math.nan])
+        self._sp_yaw = sp.yaw
+        self._yaw_rate_ff = sp.yaw_rate
+        self._speed_xy = self.params["MPC_XY_VEL_MAX"]
 
     # --- mission
     def set_mission(self, items: Sequence[MissionItem]) -> CommandResult:

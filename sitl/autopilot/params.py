@@ -55,6 +55,21 @@ PARAMS: tuple[ParamDef, ...] = (
         "NAV_ACC_RAD", R, 2.0, 0.05, 200.0, "m", "waypoint acceptance radius (when the item gives none)"
     ),
     ParamDef("NAV_MC_ALT_RAD", R, 0.8, 0.05, 10.0, "m", "waypoint vertical acceptance"),
+    ParamDef("MC_ORBIT_RAD_MAX", R, 1000.0, 1.0, 10000.0, "m", "maximum orbit radius (DO_ORBIT)"),
+    ParamDef(
+        "MC_ORBIT_YAW_MOD",
+        I,
+        0,
+        0,
+        4,
+        "-",
+        "orbit yaw when DO_ORBIT gives none: 0 front to centre, 1 initial heading, 2 uncontrolled, "
+        "3 front tangent, 4 RC (2 and 4 fly as 1)",
+    ),
+    ParamDef(
+        "MC_ORBIT_RAD_DEF", R, 10.0, 1.0, 10000.0, "m", "orbit radius when DO_ORBIT gives none (not PX4)"
+    ),
+    ParamDef("MC_ORBIT_VEL_DEF", R, 2.0, 0.1, 20.0, "m/s", "orbit speed when DO_ORBIT gives none (not PX4)"),
     ParamDef("MPC_XY_CRUISE", R, 5.0, 0.5, 20.0, "m/s", "horizontal speed in auto modes"),
     ParamDef("MPC_XY_VEL_MAX", R, 12.0, 0.5, 20.0, "m/s", "maximum horizontal speed"),
     ParamDef("MPC_Z_VEL_MAX_UP", R, 3.0, 0.5, 8.0, "m/s", "maximum climb rate"),
@@ -187,11 +202,12 @@ class ParameterStore:
 
     def get(self, name: str) -> float:
         """The value (an ``int`` for INT32 parameters)."""
-        self.definition(name)
-        return self._values[name]
+        try:  # the store holds exactly the known names
+            return self._values[name]
+        except KeyError:
+            raise ParameterError(f"unknown parameter {name!r}") from None
 
-    def __getitem__(self, name: str) -> float:
-        return self.get(name)
+    __getitem__ = get
 
     def default(self, name: str) -> float:
         self.definition(name)

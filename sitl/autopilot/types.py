@@ -24,6 +24,8 @@ SUB_LOITER = 3
 SUB_MISSION = 4
 SUB_RTL = 5
 SUB_LAND = 6
+# PX4 POSCTL sub modes (newer PX4): ORBIT is flown as POSCTL/ORBIT
+SUB_ORBIT = 1
 
 MODE_NAMES: dict[tuple[int, int], str] = {
     (MAIN_AUTO, SUB_READY): "READY",
@@ -33,6 +35,7 @@ MODE_NAMES: dict[tuple[int, int], str] = {
     (MAIN_AUTO, SUB_RTL): "RETURN",
     (MAIN_AUTO, SUB_LAND): "LAND",
     (MAIN_OFFBOARD, 0): "OFFBOARD",
+    (MAIN_POSCTL, SUB_ORBIT): "ORBIT",  # entered with DO_ORBIT only (set_mode refuses 3/x)
 }
 
 
