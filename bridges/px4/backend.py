@@ -75,6 +75,12 @@ MSG_ID_HIL_STATE_QUATERNION = 115
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 N_MOTORS = 4
 RECV_CHUNK = 65536
+# In lockstep, try this many non-blocking receives before blocking in poll(): an answer that
+# comes back meanwhile is taken without a scheduler wake-up of this thread (on an idle VM a
+# blocking wait costs ~50-100 us of wake-up latency per round trip). A try costs ~1 us, so a
+# slow PX4 costs at most ~0.2 ms of CPU per step; counted, not timed (only sitl/clock.py reads
+# the wall clock).
+ANSWER_SPIN_TRIES = 200
 
 # A tap sees every tick's sensor sample (CAN publisher, logs, ...): tap(time_us, sample, sim)
 Tap = Callable[[int, Any, Any], None]
@@ -367,6 +373,13 @@ class Px4Backend:
     def _poll(self) -> None:
         self._read(0)
 
+    def _spin_read(self, tries: int) -> bool:
+        """Poll for bytes without blocking, up to ``tries`` times; True as soon as some came."""
+        for _ in range(tries):
+            if self._read(0):
+                return True
+        return False
+
     def _handle_frames(self) -> None:
         sp = self._splitter
         st = self.stats
@@ -417,6 +430,8 @@ class Px4Backend:
                         f"({self._command.time_usec if self._command else '?'} us for {self._sent_time_us} "
                         "us): lockstep by message order from now on"
                     )
+                continue
+            if self._spin_read(ANSWER_SPIN_TRIES):
                 continue
             if not self._read(stall_ms):
                 self.log(
