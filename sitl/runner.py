@@ -146,6 +146,33 @@ class OpenLoopInput:
             sim.set_actuators((0.0, 0.0, 0.0, 0.0), self.cfg.armed)
 
 
+class FlightEnd:
+    """Ends a headless autopilot run once its flight is over: it flew, then landed and disarmed.
+
+    Only for a backend that exposes the embedded autopilot (``backend.autopilot``); the scenario's
+    duration stays the cap. A run that never takes off runs to its duration.
+    """
+
+    RATE_HZ = 10
+    _IN_AIR = (2, 3, 4)  # MAV_LANDED_STATE IN_AIR, TAKEOFF, LANDING
+
+    def __init__(self, backend: Any) -> None:
+        self._autopilot = getattr(backend, "autopilot", None)
+        self.watching = self._autopilot is not None
+        self._flew = False
+        self._over = False
+
+    def __call__(self, _time_us: int) -> None:
+        st = self._autopilot.status
+        if st.armed and st.landed_state in self._IN_AIR:
+            self._flew = True
+        elif self._flew and not st.armed:
+            self._over = True
+
+    def is_over(self) -> bool:
+        return self._over
+
+
 class Progress:
     """A one-line progress bar on stderr, shown only once a run has taken 2 s of wall time."""
 
@@ -236,13 +263,16 @@ def run_scenario(
     if pacer.speed is not None:
         sched.every(PACER_RATE_HZ, pacer.wait, "pacer")
     sched.every(10, bar, "progress")
+    flight_over = FlightEnd(backend)
+    if flight_over.watching:
+        sched.every(FlightEnd.RATE_HZ, flight_over, "flight end")
 
     interrupted = False
     t0 = time.perf_counter()
     try:
         if backend is not None:
             backend.start()
-        sched.run_until(end_us)
+        sched.run_until(end_us, flight_over.is_over if flight_over.watching else None)
     except KeyboardInterrupt:
         interrupted = True
     finally:
