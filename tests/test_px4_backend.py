@@ -419,6 +419,10 @@ def test_sockets_open_in_start_and_reset_drops_the_peer():
         for _ in range(5):
             tick(sim.time_us)
             sim.step(4)
+        # the stand-in reads on its own thread: wait (bounded) until it has parsed the first sensor
+        deadline = time.monotonic() + 10.0
+        while not si2.log.sensors and time.monotonic() < deadline:
+            time.sleep(0.005)
         assert si2.log.sensors[0].time_usec == t_before and backend.stats.connections == 2
     finally:
         backend.stop()
