@@ -128,6 +128,7 @@ from vehicle.layout import (
     X_VC,
     X_VEL,
 )
+from vehicle.rigid_body import dcm_elements
 from vehicle.rotor import rotor_drag_torque, rotor_thrust
 
 MOTOR_IDEAL = 0
@@ -161,16 +162,7 @@ def mechanical_derivative(
     (the paper library's locked-shaft motor, whose thrust follows a virtual speed).
     """
     qw, qx, qy, qz = y[6], y[7], y[8], y[9]
-    # body -> NED rotation matrix, written out to avoid a heap allocation in the hot path
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_elements(qw, qx, qy, qz)  # body -> NED
     wx, wy, wz = y[10], y[11], y[12]
     m = p[P_MASS]
     cx, cy, cz = p[P_CM], p[P_CM + 1], p[P_CM + 2]

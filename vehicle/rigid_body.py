@@ -47,19 +47,32 @@ def mass_matrix_inverse(mass_kg: float, inertia_ref_kg_m2: np.ndarray, cm_offset
 
 
 @njit
+def dcm_elements(
+    qw: float, qx: float, qy: float, qz: float
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """Elements ``(r00, r01, r02, r10, ..., r22)`` of R (body -> NED), row-major, of the unit
+    quaternion (w, x, y, z) [-]. Returned as scalars so that the hot paths allocate nothing."""
+    return (
+        1.0 - 2.0 * (qy * qy + qz * qz),
+        2.0 * (qx * qy - qw * qz),
+        2.0 * (qx * qz + qw * qy),
+        2.0 * (qx * qy + qw * qz),
+        1.0 - 2.0 * (qx * qx + qz * qz),
+        2.0 * (qy * qz - qw * qx),
+        2.0 * (qx * qz - qw * qy),
+        2.0 * (qy * qz + qw * qx),
+        1.0 - 2.0 * (qx * qx + qy * qy),
+    )
+
+
+@njit
 def quaternion_to_dcm(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix R (body -> NED) of the unit quaternion ``q`` = (w, x, y, z)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
+    """Rotation matrix R [-] (body -> NED) of the unit quaternion ``q`` = (w, x, y, z)."""
+    e = dcm_elements(q[0], q[1], q[2], q[3])
     r = np.empty((3, 3))
-    r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    r[0, 1] = 2.0 * (x * y - w * z)
-    r[0, 2] = 2.0 * (x * z + w * y)
-    r[1, 0] = 2.0 * (x * y + w * z)
-    r[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    r[1, 2] = 2.0 * (y * z - w * x)
-    r[2, 0] = 2.0 * (x * z - w * y)
-    r[2, 1] = 2.0 * (y * z + w * x)
-    r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    for i in range(3):
+        for j in range(3):
+            r[i, j] = e[3 * i + j]
     return r
 
 

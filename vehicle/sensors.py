@@ -35,6 +35,7 @@ from vehicle.layout import (
     X_QUAT,
     X_VEL,
 )
+from vehicle.rigid_body import dcm_elements
 from vehicle.truth import GroundTruth
 from vehicle.world import (
     ISA_RHO0_KG_M3,
@@ -241,16 +242,9 @@ def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.n
     j = int(ss[SS_NOISE_POS])
 
     # rotation body -> NED from the quaternion; columns of R are the body axes in NED
-    qw, qx, qy, qz = tv[TV_QUAT], tv[TV_QUAT + 1], tv[TV_QUAT + 2], tv[TV_QUAT + 3]
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_elements(
+        tv[TV_QUAT], tv[TV_QUAT + 1], tv[TV_QUAT + 2], tv[TV_QUAT + 3]
+    )
 
     # specific force f = a - g in NED, then R^T f in FRD
     an, ae = tv[TV_ACC], tv[TV_ACC + 1]
