@@ -14,6 +14,9 @@ import struct
 import time
 
 import pytest
+from mavlink_util import command_long as command
+from mavlink_util import free_udp_port as free_port
+from mavlink_util import wait_for
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -24,12 +27,6 @@ from bridges.mavlink.links import LinkUrlError, parse_url
 GCS_SYS, GCS_COMP = 245, 190
 os.environ.setdefault("MAVLINK20", "1")  # mavutil: MAVLink 2 with the common dialect (ESC_* decode)
 NAN = float("nan")
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -51,21 +48,6 @@ def gcs(vehicle):
     assert hb is not None, "no heartbeat from the vehicle"
     yield m
     m.close()
-
-
-def wait_for(m, type_, cond=lambda _m: True, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = m.recv_match(type=type_, blocking=True, timeout=0.5)
-        if msg is not None and cond(msg):
-            return msg
-    return None
-
-
-def command(m, cmd, *params, timeout=5.0):
-    p = list(params) + [0.0] * (7 - len(params))
-    m.mav.command_long_send(1, 1, cmd, 0, *p)
-    return wait_for(m, "COMMAND_ACK", lambda a: a.command == cmd, timeout)
 
 
 def test_url_parsing():

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from mavlink_util import command_long, free_udp_port, wait_for
 
 from bridges.mavlink import codec
 from sitl.cli import build_parser
@@ -47,27 +48,6 @@ def _free_port_pair() -> int:
     raise RuntimeError("no two consecutive free UDP ports")
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait_for(conn, type_, cond=lambda _m: True, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(type=type_, blocking=True, timeout=0.5)
-        if msg is not None and cond(msg):
-            return msg
-    return None
-
-
-def _command(conn, sysid, cmd, *params, timeout=10.0):
-    p = list(params) + [0.0] * (7 - len(params))
-    conn.mav.command_long_send(sysid, 1, cmd, 0, *p)
-    return _wait_for(conn, "COMMAND_ACK", lambda a: a.command == cmd and a.get_srcSystem() == sysid, timeout)
-
-
 def test_vehicles_option_parses_and_shifts_only_the_api_link() -> None:
     from bridges.mavlink.cli_serve import _urls
 
@@ -93,7 +73,7 @@ def test_vehicles_option_parses_and_shifts_only_the_api_link() -> None:
 
 def test_two_vehicles_fly_at_once(tmp_path: Path) -> None:
     api = _free_port_pair()
-    gcs_port = _free_port()
+    gcs_port = free_udp_port()
     summary = tmp_path / "summary.json"
     # the clients listen before the vehicles start: no heartbeat is lost (they repeat anyway)
     links = [mavutil.mavlink_connection(f"udpin:127.0.0.1:{api + i}", source_system=255) for i in (0, 1)]
@@ -113,18 +93,18 @@ def test_two_vehicles_fly_at_once(tmp_path: Path) -> None:
         assert seen == {1, 2}, f"heartbeats from {seen} only"
         # each API link carries its own vehicle; arm and take off both before waiting for either
         for sysid, link in zip((1, 2), links, strict=True):
-            health = _wait_for(
+            health = wait_for(
                 link, "SYS_STATUS", lambda s: s.onboard_control_sensors_health & codec.SENSOR_PREARM, 60
             )
             assert health is not None and health.get_srcSystem() == sysid
         for sysid, link in zip((1, 2), links, strict=True):
-            ack = _command(link, sysid, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            ack = command_long(link, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1, target_system=sysid)
             assert ack is not None and ack.result == mavlink2.MAV_RESULT_ACCEPTED, f"vehicle {sysid}: {ack}"
-            ack = _command(link, sysid, mavlink2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)
+            ack = command_long(link, mavlink2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0, target_system=sysid)
             assert ack is not None and ack.result == mavlink2.MAV_RESULT_ACCEPTED, f"vehicle {sysid}: {ack}"
         positions = {}
         for sysid, link in zip((1, 2), links, strict=True):
-            pos = _wait_for(
+            pos = wait_for(
                 link,
                 "GLOBAL_POSITION_INT",
                 lambda p, s=sysid: p.get_srcSystem() == s and p.relative_alt > 4000,
@@ -133,7 +113,7 @@ def test_two_vehicles_fly_at_once(tmp_path: Path) -> None:
             assert pos is not None, f"vehicle {sysid} did not climb above 4 m"
             positions[sysid] = pos
         # both in the air at the same time, 5 m apart (vehicle 2 east of vehicle 1)
-        other = _wait_for(links[0], "GLOBAL_POSITION_INT", lambda p: p.get_srcSystem() == 1, 10)
+        other = wait_for(links[0], "GLOBAL_POSITION_INT", lambda p: p.get_srcSystem() == 1, 10)
         assert other is not None and other.relative_alt > 4000
         assert positions[2].lon > positions[1].lon
     finally:

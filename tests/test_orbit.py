@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import math
 import os
-import socket
 import time
 
 import numpy as np
 import pytest
+from mavlink_util import free_udp_port, wait_for
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 from test_autopilot import HOLD, LAND, Flight  # the real Simulation + Autopilot harness
@@ -173,38 +173,23 @@ def test_orbit_denied_on_the_ground_and_home_set_before_arming():
 
 
 # --- over MAVLink --------------------------------------------------------------------------------
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait(m, type_, cond=lambda _m: True, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = m.recv_match(type=type_, blocking=True, timeout=0.5)
-        if msg is not None and cond(msg):
-            return msg
-    return None
-
-
 def _ack(m, cmd, timeout=5.0):
-    return _wait(m, "COMMAND_ACK", lambda a: a.command == cmd, timeout)
+    return wait_for(m, "COMMAND_ACK", lambda a: a.command == cmd, timeout)
 
 
 @pytest.mark.timeout(120)
 def test_pymavlink_do_orbit_command_int_accepted_in_flight():
     from bridges.mavlink.backend import ServedVehicle
 
-    port = _free_port()
+    port = free_udp_port()
     with ServedVehicle([f"udpin://127.0.0.1:{port}"], speedup=10.0) as v:
         m = mavutil.mavlink_connection(
             f"udpout:127.0.0.1:{port}", source_system=GCS_SYS, source_component=GCS_COMP, dialect="common"
         )
         try:
             m.mav.heartbeat_send(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            assert _wait(m, "HEARTBEAT", timeout=20) is not None
-            home = _wait(m, "HOME_POSITION", timeout=20)  # streamed before arming: home at first fix
+            assert wait_for(m, "HEARTBEAT", timeout=20) is not None
+            home = wait_for(m, "HOME_POSITION", timeout=20)  # streamed before arming: home at first fix
             assert home is not None and home.latitude != 0
             lat, lon, alt = home.latitude, home.longitude, home.altitude * 1e-3
 
@@ -215,7 +200,7 @@ def test_pymavlink_do_orbit_command_int_accepted_in_flight():
 
             ack = orbit_int(5.0, alt + 6.0)
             assert ack is not None and ack.result == MAV_RESULT_DENIED  # on the ground
-            assert _wait(m, "STATUSTEXT", lambda s: "Orbit denied" in s.text) is not None
+            assert wait_for(m, "STATUSTEXT", lambda s: "Orbit denied" in s.text) is not None
             until = time.monotonic() + 30
             while v.autopilot.status.gps_fix_type < 3 and time.monotonic() < until:
                 time.sleep(0.1)
@@ -224,11 +209,11 @@ def test_pymavlink_do_orbit_command_int_accepted_in_flight():
             m.mav.command_long_send(1, 1, mavlink2.MAV_CMD_NAV_TAKEOFF, 0, *[NAN] * 7)
             assert _ack(m, mavlink2.MAV_CMD_NAV_TAKEOFF).result == MAV_RESULT_ACCEPTED
             hold = custom_mode(*HOLD)
-            assert _wait(m, "HEARTBEAT", lambda h: h.custom_mode == hold and h.get_srcComponent() == 1, 30)
+            assert wait_for(m, "HEARTBEAT", lambda h: h.custom_mode == hold and h.get_srcComponent() == 1, 30)
             ack = orbit_int(5.0, alt + 6.0)  # centre 5.6 m north of home, 6 m up (MAVSDK do_orbit)
             assert ack is not None and ack.result == MAV_RESULT_ACCEPTED
             assert (ack.target_system, ack.target_component) == (GCS_SYS, GCS_COMP)
-            hb = _wait(m, "HEARTBEAT", lambda h: h.get_srcComponent() == 1, 5)
+            hb = wait_for(m, "HEARTBEAT", lambda h: h.get_srcComponent() == 1, 5)
             assert hb.custom_mode == 0x01030000  # PX4 POSCTL (3) / ORBIT (1)
             assert hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
             o = v.autopilot._orbit
@@ -239,7 +224,7 @@ def test_pymavlink_do_orbit_command_int_accepted_in_flight():
             assert _ack(m, mavlink2.MAV_CMD_DO_ORBIT).result == MAV_RESULT_DENIED
             m.mav.command_long_send(1, 1, mavlink2.MAV_CMD_DO_SET_MODE, 0, 1, 4, 6, 0, 0, 0, 0)  # land
             assert _ack(m, mavlink2.MAV_CMD_DO_SET_MODE).result == MAV_RESULT_ACCEPTED
-            assert _wait(m, "HEARTBEAT", lambda h: h.custom_mode == custom_mode(*LAND), 5) is not None
+            assert wait_for(m, "HEARTBEAT", lambda h: h.custom_mode == custom_mode(*LAND), 5) is not None
         finally:
             m.close()
     assert v.error is None

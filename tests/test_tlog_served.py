@@ -11,13 +11,15 @@ never decrease. ``sitl fly FILE --tlog`` on a small mission records the headless
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from mavlink_util import command_long as command
+from mavlink_util import free_udp_port as free_port
+from mavlink_util import wait_for
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -29,27 +31,6 @@ os.environ.setdefault("MAVLINK20", "1")
 GCS_SYS, GCS_COMP = 245, 190
 REQUEST_ID = mavlink2.MAV_CMD_REQUEST_MESSAGE  # the "COMMAND_LONG with a known id": 512
 MAVLOGDUMP = Path(sys.executable).with_name("mavlogdump.py")
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(m, type_, cond=lambda _m: True, timeout=20.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = m.recv_match(type=type_, blocking=True, timeout=0.5)
-        if msg is not None and cond(msg):
-            return msg
-    return None
-
-
-def command(m, cmd, *params, timeout=10.0):
-    p = list(params) + [0.0] * (7 - len(params))
-    m.mav.command_long_send(1, 1, cmd, 0, *p)
-    return wait_for(m, "COMMAND_ACK", lambda a: a.command == cmd, timeout)
 
 
 def read_tlog(path: Path) -> list:
