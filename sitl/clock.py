@@ -37,15 +37,24 @@ class Pacer:
     _wall_start: float = field(default_factory=time.perf_counter)
     _sim_start_us: int = 0
     _lateness_s: list[float] = field(default_factory=list)
+    _anchored: bool = False
 
     def restart(self, sim_time_us: int) -> None:
         """Re-anchor the schedule at ``sim_time_us`` (after a pause or reconnect)."""
         self._wall_start = time.perf_counter()
         self._sim_start_us = sim_time_us
+        self._anchored = True
 
     def wait(self, sim_time_us: int) -> None:
-        """Sleep until the wall clock reaches the moment ``sim_time_us`` [µs] is due."""
+        """Sleep until the wall clock reaches the moment ``sim_time_us`` [µs] is due.
+
+        The first call anchors the schedule: whatever ran before it (the first run's numba
+        compilation, socket set-up) is neither lateness nor a reason to race to catch up.
+        """
         if self.speed is None:
+            return
+        if not self._anchored:
+            self.restart(sim_time_us)
             return
         due = self._wall_start + (sim_time_us - self._sim_start_us) * 1e-6 / self.speed
         now = time.perf_counter()

@@ -1,0 +1,38 @@
+"""The pacer: the only wall-clock reader (sitl/clock.py)."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from sitl.clock import Pacer, speed_factor
+
+
+def test_speed_factor_of_each_mode():
+    assert speed_factor("lockstep", 5.0) is None
+    assert speed_factor("realtime", 5.0) == 1.0
+    assert speed_factor("speedup", 5.0) == 5.0
+    with pytest.raises(ValueError, match="clock mode"):
+        speed_factor("warp", 1.0)
+
+
+def test_first_wait_anchors_the_schedule_so_start_up_is_not_lateness():
+    """Time spent before the first wait (e.g. the first run's numba compilation) must neither count
+    as lateness nor make the simulation race to catch up; after it, sim time tracks wall time."""
+    pacer = Pacer(1.0)
+    time.sleep(0.2)  # start-up work before the loop begins
+    pacer.wait(0)
+    t0 = time.perf_counter()
+    pacer.wait(100_000)  # 0.1 s of sim at 1x: the pacer must hold it back ~0.1 s of wall time
+    waited = time.perf_counter() - t0
+    assert waited >= 0.09
+    assert pacer.lateness_percentiles_ms()["max"] < 50.0
+
+
+def test_speedup_paces_at_n_times_real_time():
+    pacer = Pacer(4.0)
+    pacer.wait(0)
+    t0 = time.perf_counter()
+    pacer.wait(400_000)  # 0.4 s of sim at 4x = 0.1 s of wall time
+    assert 0.09 <= time.perf_counter() - t0 < 0.5
