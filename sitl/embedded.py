@@ -339,6 +339,41 @@ def control_ticks(
         t_us = step_many(x, aux, p, rot, ocv_soc, ocv_v, t_us, dt_us, tick_steps)
 
 
+def run_scenario_script(table: Mapping[str, Any], ap: Autopilot, time_us: int) -> tuple[bool, str]:
+    """One step of a scenario's ``[autopilot]`` script: at ``takeoff_s`` arm, then take off to
+    ``takeoff_alt_m`` (or fly its ``mission`` of local waypoints). Returns ``(done, refusal)``: done
+    once it has acted (or has nothing to do), with the arming refusal's reason if arming failed.
+    Waits for a position estimate and a battery reading first, as a pilot would."""
+    takeoff_s = table.get("takeoff_s")
+    if takeoff_s is None:
+        return True, ""
+    if (
+        time_us < round(takeoff_s * 1e6)
+        or ap.estimator.projection is None
+        or not math.isfinite(ap.battery.remaining)
+    ):
+        return False, ""
+    res = ap.arm()
+    if not res.accepted:
+        return True, res.reason
+    mission = table.get("mission", [])
+    if mission:
+        items = local_mission(
+            mission,
+            float(ap._home()[2]),
+            table.get("mission_hold_s", 0.0),
+            table.get("mission_speed_m_s"),
+            bool(table.get("return_after_mission", False)),
+        )
+        ap.set_mission(items)
+        if "takeoff_alt_m" in table:
+            ap.params.set("MIS_TAKEOFF_ALT", float(table["takeoff_alt_m"]))
+        ap.start_mission()
+    else:
+        ap.takeoff(table.get("takeoff_alt_m"))
+    return True, ""
+
+
 class EmbeddedAutopilotBackend:
     """Backend protocol (docs/ARCHITECTURE.md): the embedded autopilot flying a Simulation."""
 
@@ -486,36 +521,7 @@ class EmbeddedAutopilotBackend:
 
     # --- the scenario's script
     def _script(self, time_us: int) -> None:
-        t = self.table
-        takeoff_s = t.get("takeoff_s")
-        if takeoff_s is None:
-            self._script_done = True
-            return
-        ap = self.autopilot
-        if (
-            time_us < round(takeoff_s * 1e6)
-            or ap.estimator.projection is None
-            or not math.isfinite(ap.battery.remaining)
-        ):
-            return
-        self._script_done = True
-        res = ap.arm()
-        if not res.accepted:
-            self.events.append((time_us, 2, res.reason))
-            return
-        mission = t.get("mission", [])
-        if mission:
-            home_d = float(ap._home()[2])
-            items = local_mission(
-                mission,
-                home_d,
-                t.get("mission_hold_s", 0.0),
-                t.get("mission_speed_m_s"),
-                bool(t.get("return_after_mission", False)),
-            )
-            ap.set_mission(items)
-            if "takeoff_alt_m" in t:
-                ap.params.set("MIS_TAKEOFF_ALT", float(t["takeoff_alt_m"]))
-            ap.start_mission()
-        else:
-            ap.takeoff(t.get("takeoff_alt_m"))
+        done, refusal = run_scenario_script(self.table, self.autopilot, time_us)
+        self._script_done = done
+        if refusal:
+            self.events.append((time_us, 2, refusal))

@@ -89,8 +89,8 @@ def test_default_run_takes_off_holds_and_serves_mavlink(tmp_path, capsys):
     assert code == 0
     summary = json.loads(out.read_text())
     assert summary["scenario"] == "hold"
-    assert 4.5 < summary["max_altitude_m"] < 5.5
-    assert 4.5 < summary["final_altitude_m"] < 5.5  # holding, not landed
+    assert 4.8 < summary["max_altitude_m"] < 5.3
+    assert 4.8 < summary["final_altitude_m"] < 5.2  # holding at the takeoff altitude, not landed
     assert hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4
     printed = capsys.readouterr().out
     assert "scenario      hold" in printed and "max altitude" in printed

@@ -10,7 +10,7 @@ mission on its own as soon as it is armable.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from bridges.mavlink.endpoint import ON_TICK_RATE_HZ, MavlinkEndpoint
@@ -44,8 +44,13 @@ class MavlinkAutopilotBackend:
         auto_start: bool = False,
         endpoint: MavlinkEndpoint | None = None,
         serve: bool = True,
+        script: Mapping[str, Any] | None = None,
     ) -> None:
+        """``script``: a scenario's ``[autopilot]`` table, flown on its own as headless runs do (e.g.
+        the default ``hold``: arm at 1 s, take off to 5 m, hold); a ground station can take over."""
         self.ap = autopilot
+        self.script = dict(script or {})
+        self._script_done = not self.script
         self.serve = serve
         self.endpoint = endpoint or MavlinkEndpoint(autopilot, urls=urls, sysid=sysid)
         self.mission_items = list(mission_items or [])
@@ -79,6 +84,12 @@ class MavlinkAutopilotBackend:
         hil_sensor, hil_gps, battery = build_messages(sample)
         self._cmd = self.ap.update(time_us, hil_sensor, hil_gps, build_hil_state_quaternion(sample), battery)
         self.endpoint.feed(hil_sensor, hil_gps, battery)
+        if not self._script_done:
+            from sitl.embedded import run_scenario_script
+
+            self._script_done, refusal = run_scenario_script(self.script, self.ap, time_us)
+            if refusal:
+                self.events.append((time_us, 2, refusal))
         if self._auto_phase:
             self._auto_fly()
         if time_us >= self._next_endpoint_us:

@@ -132,31 +132,6 @@ def _scenario(args: argparse.Namespace, duration_s: float) -> Any:
     return ground_scenario(name, getattr(args, "duration", None) or duration_s, overrides)
 
 
-def scenario_script_items(scenario: Any) -> list[Any]:
-    """The scenario's ``[autopilot]`` script (take off at ``takeoff_s`` to ``takeoff_alt_m``, then
-    its waypoints) as a mission the served vehicle flies on its own: NAV_TAKEOFF, the waypoints
-    (local NED), and NAV_RETURN_TO_LAUNCH when asked. Empty when the scenario has no script."""
-    from sitl.autopilot.types import MAV_CMD_NAV_TAKEOFF, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem
-    from sitl.embedded import autopilot_enabled, local_mission
-
-    table = scenario.autopilot
-    if not autopilot_enabled(scenario) or table.get("takeoff_s") is None:
-        return []
-    alt = float(table.get("takeoff_alt_m", float("nan")))  # NaN: MIS_TAKEOFF_ALT
-    items = [MissionItem(seq=0, command=MAV_CMD_NAV_TAKEOFF, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, z=alt)]
-    rest = local_mission(
-        table.get("mission", []),
-        float(scenario.initial.position_ned_m[2]),
-        table.get("mission_hold_s", 0.0),
-        table.get("mission_speed_m_s"),
-        bool(table.get("return_after_mission", False)),
-    )
-    for i, item in enumerate(rest, start=1):
-        item.seq = i
-        items.append(item)
-    return items
-
-
 VEHICLE_SPACING_M = 5.0  # [m] east between the vehicles of --vehicles N (vehicle 1 at home)
 FLIGHT_MONITOR_HZ = 50
 
@@ -362,7 +337,7 @@ def serve(args: argparse.Namespace) -> int:
         return 2
     base = _scenario(args, SERVE_DURATION_S)
     speed = args.speedup if getattr(args, "speedup", None) else 1.0
-    items = _mission_items(args.mission) or scenario_script_items(base)
+    items = _mission_items(args.mission)
     n = args.instance or 0
     scenarios, backends, tlog = [], [], None
     for i in range(count):
@@ -371,7 +346,12 @@ def serve(args: argparse.Namespace) -> int:
         ap = autopilot_for(sim)
         scale_link_timeouts(ap, speed)
         backend = MavlinkAutopilotBackend(
-            ap, urls=_urls(args, i), sysid=1 + n + i, mission_items=items, auto_start=bool(items)
+            ap,
+            urls=_urls(args, i),
+            sysid=1 + n + i,
+            mission_items=items,
+            auto_start=bool(items),
+            script=None if items else scenario.autopilot,  # e.g. `hold`: take off, hold 5 m
         )
         backend.sim = sim
         if i == 0:
