@@ -53,8 +53,7 @@ def test_physics_imports_no_sitl_or_bridges(package):
 
 
 def test_autopilot_imports_no_physics():
-    if not (ROOT / "sitl" / "autopilot").is_dir():
-        pytest.skip("sitl/autopilot/ does not exist yet")
+    assert (ROOT / "sitl" / "autopilot" / "autopilot.py").is_file()  # the checker has files to read
     assert _violations("sitl/autopilot", ("vehicle", "powertrain")) == []
 
 
