@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 CLOCK_MODES = ("lockstep", "realtime", "speedup")
+MAX_CATCH_UP_S = 0.25  # [s] of wall time behind schedule that the pacer makes up by running fast
 
 
 def speed_factor(mode: str, speedup: float) -> float | None:
@@ -63,6 +64,10 @@ class Pacer:
             self._lateness_s.append(0.0)
         else:
             self._lateness_s.append(now - due)
+            if now - due > MAX_CATCH_UP_S:
+                # far behind (a first-call compilation, a stalled machine): re-anchor rather than
+                # run flat out to catch up, which a ground station would see as a jump in time
+                self.restart(sim_time_us)
 
     def lateness_percentiles_ms(self) -> dict[str, float]:
         """Lateness of the paced steps [ms]: p50, p95, p99, max (empty when unpaced)."""

@@ -36,3 +36,18 @@ def test_speedup_paces_at_n_times_real_time():
     t0 = time.perf_counter()
     pacer.wait(400_000)  # 0.4 s of sim at 4x = 0.1 s of wall time
     assert 0.09 <= time.perf_counter() - t0 < 0.5
+
+
+def test_far_behind_re_anchors_instead_of_racing():
+    """A stall longer than MAX_CATCH_UP_S is recorded as lateness once, then the schedule moves on:
+    the next step is paced again instead of running flat out to make up the lost time."""
+    from sitl.clock import MAX_CATCH_UP_S
+
+    pacer = Pacer(1.0)
+    pacer.wait(0)
+    time.sleep(MAX_CATCH_UP_S + 0.2)  # a stall
+    pacer.wait(4_000)  # due long ago: late
+    t0 = time.perf_counter()
+    pacer.wait(104_000)  # 0.1 s of sim after the stall: held back ~0.1 s, not released at once
+    assert time.perf_counter() - t0 >= 0.09
+    assert pacer.lateness_percentiles_ms()["max"] >= MAX_CATCH_UP_S * 1e3
