@@ -21,8 +21,8 @@ from sitl.study.cli import add_study_parser
 from vehicle.airframe import AirframeError
 
 DEFAULT_SCENARIO = "hold"  # `sitl run`: take off, hold 5 m, served over MAVLink in real time
-# `sitl run --serve` / `--mission` / `--autopilot px4` without a scenario: the vehicle
-# waits on the ground at home for its ground station, PX4 or mission file
+# `sitl run --serve` / `--mission` without a scenario: the vehicle waits on the ground at home for
+# its ground station or mission file (`--autopilot px4` flies `hold`, also on the ground)
 DEFAULT_GROUND_SCENARIO = "hover"
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -135,11 +135,9 @@ def write_json(path: str | Path, doc: Mapping[str, Any]) -> None:
 
 def _default_scenario(args: argparse.Namespace) -> str:
     """The scenario of a ``sitl run`` that names none (see DEFAULT_SCENARIO)."""
-    waits_on_ground = (
-        getattr(args, "serve", False)
-        or getattr(args, "mission", None)
-        or getattr(args, "autopilot", "embedded") == "px4"
-    )
+    # PX4 flies `hold` (on the ground at home; PX4 ignores its [autopilot] script); --serve and
+    # --mission put the open-loop `hover` on the ground (bridges.mavlink.backend.ground_scenario)
+    waits_on_ground = getattr(args, "serve", False) or getattr(args, "mission", None)
     return DEFAULT_GROUND_SCENARIO if waits_on_ground else DEFAULT_SCENARIO
 
 
@@ -345,8 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
         "scenario",
         nargs="?",
         default=None,
-        help=f"bundled scenario name or path to a .toml (default: {DEFAULT_SCENARIO}; with --serve, "
-        f"--mission or --autopilot px4: {DEFAULT_GROUND_SCENARIO} on the ground)",
+        help=f"bundled scenario name or path to a .toml (default: {DEFAULT_SCENARIO}; with --serve or "
+        f"--mission: {DEFAULT_GROUND_SCENARIO} on the ground)",
     )
     run.add_argument("--seed", type=int, help="override scenario.seed")
     run.add_argument("--duration", type=float, help="override scenario.duration_s [s]")
