@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import threading
-import time
 import uuid
 
 import pytest
@@ -12,40 +10,13 @@ import pytest
 dronecan = pytest.importorskip("dronecan")
 pytest.importorskip("can")
 
-from dronecan.driver.python_can import PythonCAN  # noqa: E402
+from can_util import Listener  # noqa: E402
 
 from bridges.can import DroneCanNode, parse_bus  # noqa: E402
 from sitl.runner import run_scenario  # noqa: E402
 from sitl.scenario import load_scenario  # noqa: E402
 
 F16_REL = 2.0**-10  # float16 has an 11-bit significand
-
-
-class Listener:
-    """A dronecan node on a virtual channel, spun in a thread, collecting messages."""
-
-    def __init__(self, channel: str) -> None:
-        self.node = dronecan.node.Node(PythonCAN(channel, bustype="virtual", bitrate=1_000_000), node_id=100)
-        self.got: dict[str, list] = {"bat": [], "esc": [], "status": []}
-        eq = dronecan.uavcan.equipment
-        self.node.add_handler(eq.power.BatteryInfo, lambda e: self.got["bat"].append(e))
-        self.node.add_handler(eq.esc.Status, lambda e: self.got["esc"].append(e))
-        self.node.add_handler(dronecan.uavcan.protocol.NodeStatus, lambda e: self.got["status"].append(e))
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.node.spin(0.02)
-
-    def close(self, expect_esc: int, timeout_s: float = 10.0) -> None:
-        t_end = time.monotonic() + timeout_s
-        while len(self.got["esc"]) < expect_esc and time.monotonic() < t_end:
-            time.sleep(0.05)
-        self._stop.set()
-        self._thread.join()
-        self.node.close()
 
 
 def test_battery_and_esc_status_decode_and_match_the_simulation():

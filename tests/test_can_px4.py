@@ -21,7 +21,7 @@ dronecan = pytest.importorskip("dronecan")
 pytest.importorskip("can")
 pytest.importorskip("rerun")
 
-from dronecan.driver.python_can import PythonCAN  # noqa: E402
+from can_util import Listener  # noqa: E402
 
 from bridges.can import DroneCanNode  # noqa: E402
 from bridges.logs.columnar import events_path, read_log  # noqa: E402
@@ -33,31 +33,6 @@ from sitl.scenario import load_scenario  # noqa: E402
 
 DURATION_S = 1.0
 HOVERISH = 0.55  # motor command of the stand-in (armed): the rotors spin, the pack delivers current
-
-
-class Listener:
-    def __init__(self, channel: str) -> None:
-        self.node = dronecan.node.Node(PythonCAN(channel, bustype="virtual", bitrate=1_000_000), node_id=100)
-        self.bat: list = []
-        self.esc: list = []
-        eq = dronecan.uavcan.equipment
-        self.node.add_handler(eq.power.BatteryInfo, lambda e: self.bat.append(e.message))
-        self.node.add_handler(eq.esc.Status, lambda e: self.esc.append(e.message))
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.node.spin(0.02)
-
-    def close(self, expect_esc: int, timeout_s: float = 20.0) -> None:
-        t_end = time.monotonic() + timeout_s
-        while len(self.esc) < expect_esc and time.monotonic() < t_end:
-            time.sleep(0.05)
-        self._stop.set()
-        self._thread.join()
-        self.node.close()
 
 
 def test_taps_in_px4_lockstep(tmp_path, monkeypatch):
@@ -103,16 +78,18 @@ def test_taps_in_px4_lockstep(tmp_path, monkeypatch):
     assert rec.samples == n50
     assert res.log_rows == round(sc.log.rate_hz * DURATION_S) + 1
     listener.close(expect_esc=4 * n50)
+    esc = [e.message for e in listener.got["esc"]]
+    bat = [e.message for e in listener.got["bat"]]
     assert node.stats["dropped"] == 0 and node.stats["bus_errors"] == 0
-    assert len(listener.esc) == 4 * n50 and sorted({e.esc_index for e in listener.esc}) == [0, 1, 2, 3]
-    assert len(listener.bat) == round(10 * DURATION_S) + 1
-    last = listener.bat[-1]
+    assert len(esc) == 4 * n50 and sorted({e.esc_index for e in esc}) == [0, 1, 2, 3]
+    assert len(bat) == round(10 * DURATION_S) + 1
+    last = bat[-1]
     d = read_log(log_path)
     assert last.voltage == pytest.approx(d["bus_voltage_v"][-1], rel=5e-3)
     assert last.current == pytest.approx(d["battery_current_a"][-1], rel=5e-3)
     assert last.current > 1.0  # PX4's command spins the rotors: the pack delivers current
     assert last.state_of_charge_pct == round(100 * res.summary["final_soc"])
-    assert max(e.rpm for e in listener.esc[-4:]) > 1000
+    assert max(e.rpm for e in esc[-4:]) > 1000
     # the bridge's flight state and events in the log and the recording
     assert d["armed"][-1] == 1.0 and d["mode"][-1] == "px4 lockstep"
     events = events_path(log_path).read_text()
