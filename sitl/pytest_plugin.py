@@ -160,7 +160,7 @@ def mavlink_args(flags: frozenset[str], mavsdk_port: int, gcs_port: int) -> list
     """
     if "--mavlink" not in flags:
         return []
-    return [  # `sitl run --mavlink URL` (bridges/mavlink/cli_serve.py) replaces the defaults
+    return [  # `sitl run --mavlink URL` (bridges/mavlink/cli.py) replaces the defaults
         "--mavlink",
         f"udpout://{LOCALHOST}:{mavsdk_port}",
         "--mavlink",

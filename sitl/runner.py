@@ -15,13 +15,15 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from bridges.logs.columnar import AUTOPILOT_COLUMNS, ColumnarLog, FlightState
+from sitl.backend import Backend, apply_actuator_command, backend_task
 from sitl.clock import Pacer, speed_factor
 from sitl.embedded import EmbeddedAutopilotBackend, autopilot_enabled
-from sitl.messages import HilActuatorControls
 from sitl.scenario import Scenario
 from sitl.scheduler import Scheduler
 from sitl.simulation import Simulation
 from vehicle.layout import X_CURRENT, X_ROTOR
+
+__all__ = ["Backend", "RunResult", "Tap", "apply_actuator_command", "backend_task", "run_scenario"]
 
 INPUT_RATE_HZ = 100  # open-loop input and hover-trim update
 WIND_RATE_HZ = 50
@@ -74,45 +76,6 @@ class Telemetry:
     def log_event(self, time_us: int, text: str, severity: int = 6) -> None:
         for sink in self.sinks:
             sink.log_event(time_us, text, severity)
-
-
-class Backend(Protocol):
-    """Whoever flies the vehicle (embedded autopilot, PX4 over TCP): docs/ARCHITECTURE.md "Backends"."""
-
-    rate_hz: int  # on_tick rate [Hz]; must divide the physics rate
-
-    def start(self) -> None: ...  # open sockets here, never in __init__
-    def stop(self) -> None: ...  # close, flush
-    def reset(self) -> None: ...
-    def on_tick(self, time_us: int, sim: Simulation) -> None: ...
-    def actuator_command(self) -> HilActuatorControls | None: ...
-
-
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-
-
-def apply_actuator_command(sim: Simulation, cmd: HilActuatorControls) -> None:
-    """HIL_ACTUATOR_CONTROLS semantics: controls[0..3] in PX4 order (the airframe order), mode & 128 armed."""
-    sim.set_actuators(cmd.controls[:4], bool(cmd.mode & MAV_MODE_FLAG_SAFETY_ARMED))
-
-
-def backend_task(backend: Backend, sim: Simulation) -> Callable[[int], None]:
-    """The scheduler task of a backend: tick it, then apply its actuator command (if any yet).
-
-    A backend with ``run_ticks(time_us, n)`` (the embedded autopilot) gets it passed on as the task's
-    hot path (``sitl.scheduler``: it runs several ticks, physics included, in one compiled call).
-    """
-
-    def tick(time_us: int) -> None:
-        backend.on_tick(time_us, sim)
-        cmd = backend.actuator_command()
-        if cmd is not None:
-            apply_actuator_command(sim, cmd)
-
-    run_ticks = getattr(backend, "run_ticks", None)
-    if run_ticks is not None:
-        tick.run_ticks = run_ticks  # type: ignore[attr-defined]
-    return tick
 
 
 class OpenLoopInput:

@@ -49,7 +49,7 @@ def _free_port_pair() -> int:
 
 
 def test_vehicles_option_parses_and_shifts_only_the_api_link() -> None:
-    from bridges.mavlink.cli_serve import _urls
+    from bridges.mavlink.cli import vehicle_urls as _urls
 
     args = build_parser().parse_args(["run", "--vehicles", "3"])
     assert [_urls(args, i) for i in range(3)] == [

@@ -171,8 +171,8 @@ class ServedVehicle:
     def __enter__(self) -> ServedVehicle:
         import threading
 
+        from sitl.backend import backend_task
         from sitl.clock import Pacer
-        from sitl.runner import backend_task
         from sitl.scheduler import Scheduler
 
         sched = Scheduler(self.sim)

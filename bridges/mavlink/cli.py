@@ -1,0 +1,61 @@
+"""The MAVLink options of ``sitl run`` and ``sitl fly`` (the CLI wires them in; nothing here runs).
+
+Importing this module is cheap (no pymavlink); it imports nothing from ``sitl.cli``.
+``sitl run --serve`` (implied by ``--mavlink`` or ``--mission``) serves the vehicle over MAVLink;
+``--instance N`` shifts the default ports by N (14540+N; QGC's 14550 stays) and the sysid to 1+N;
+``--vehicles N`` serves N vehicles.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def add_run_arguments(run: argparse.ArgumentParser) -> None:
+    """Add the MAVLink serving options to the ``run`` sub-command."""
+    g = run.add_argument_group("MAVLink (embedded autopilot served to MAVSDK / QGroundControl / MAVProxy)")
+    g.add_argument("--serve", action="store_true", help="serve the vehicle over MAVLink (real time); "
+                   "the default when the embedded autopilot flies the scenario")  # fmt: skip
+    g.add_argument("--no-serve", action="store_true",
+                   help="fly an autopilot scenario headless, no MAVLink (as fast as possible)")  # fmt: skip
+    g.add_argument("--mavlink", action="append", metavar="URL", default=None,
+                   help="link URL (repeatable): udpout://host:port, udpin://host:port, tcpin://host:port "
+                        "(default udpout://127.0.0.1:14540 and :14550)")  # fmt: skip
+    g.add_argument("--mission", metavar="FILE", help="fly this QGC .plan / QGC WPL 110 mission on its own")
+    if "--instance" not in run._option_string_actions:  # the PX4 backend may already define it (same meaning)
+        g.add_argument("--instance", type=int, default=0, metavar="N", help="vehicle N: ports +N, sysid 1+N")
+    g.add_argument("--vehicles", type=int, default=1, metavar="N",
+                   help="serve N vehicles (sysid 1..N, or 1+instance..): vehicle i sends to the first link's "
+                        "port + i (14540+i), the other links are shared (the GCS on 14550)")  # fmt: skip
+
+
+def add_fly_arguments(fly: argparse.ArgumentParser) -> None:
+    """Add the MAVLink options of ``sitl fly`` (serve the headless flight on extra links too)."""
+    fly.add_argument("--mavlink", action="append", metavar="URL", default=None, help="also serve on URL")
+
+
+def vehicle_urls(args: argparse.Namespace, vehicle: int = 0) -> list[str]:
+    """The link URLs of vehicle ``vehicle`` (0-based, of ``--vehicles``): the first (API) link's port
+    is shifted by the vehicle's index, the other links are shared by all vehicles (PX4's multi-vehicle
+    SITL: the MAVSDK / API link of instance i on 14540+i, every vehicle to the GCS on 14550)."""
+    from bridges.mavlink.links import DEFAULT_URLS, parse_url
+
+    n = getattr(args, "instance", 0) or 0
+    if getattr(args, "mavlink", None):
+        urls = [parse_url(u) for u in args.mavlink]
+        return [str(urls[0].shifted(vehicle))] + [str(u) for u in urls[1:]]
+    return [str(parse_url(DEFAULT_URLS[0]).shifted(n + vehicle)), DEFAULT_URLS[1]]
+
+
+def mission_items(path: str | None) -> list[Any]:
+    """The autopilot's MissionItems of a QGC ``.plan`` / ``QGC WPL 110`` file (none without a path).
+
+    Raises :class:`bridges.mavlink.mission_files.MissionFileError` (one line) for a bad file.
+    """
+    if not path:
+        return []
+    from bridges.mavlink.mission_files import load_mission
+    from sitl.autopilot.types import MissionItem
+
+    return [MissionItem(**f) for f in load_mission(path)]

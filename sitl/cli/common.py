@@ -1,0 +1,206 @@
+"""What the subcommands share: the flight summary, ``--json``, scenario overrides, requirements.
+
+Nothing here imports a bridge or compiles a kernel: every subcommand module imports this at
+parser-build time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from sitl.scenario import ScenarioError
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+def _fmt_kj(j: float) -> str:
+    return f"{j / 1000.0:.2f} kJ"
+
+
+def format_summary(scenario: Any, result: Any) -> str:
+    """The human-readable flight summary printed at the end of a run."""
+    s = result.summary
+    pt = scenario.powertrain
+    models = f"motor {pt.motor}, battery {pt.battery or 'airframe'}, converter {pt.converter}"
+    lines = [
+        f"scenario      {scenario.meta.name}  (airframe {scenario.meta.airframe}, "
+        f"fidelity {scenario.meta.fidelity}: {models})",
+        f"sim time      {s['sim_time_s']:.3f} s    wall time {result.wall_s:.3f} s    "
+        f"real-time factor {result.real_time_factor:.1f}x"
+        + ("    (interrupted)" if result.interrupted else ""),
+        "energy        motors "
+        + _fmt_kj(s["energy_motors_j"])
+        + "  ["
+        + "  ".join(_fmt_kj(e) for e in s["energy_per_motor_j"])
+        + "]"
+        + f"   loads {_fmt_kj(s['energy_loads_j'])}   battery {_fmt_kj(s['energy_battery_j'])}",
+        f"battery       min bus voltage {s['min_bus_voltage_v']:.3f} V    final state of charge "
+        f"{100 * s['final_soc']:.2f} %    cut-off {'YES' if s['battery_cut_off'] else 'no'}",
+        f"flight        max altitude {s['max_altitude_m']:.2f} m    "
+        f"final altitude {s['final_altitude_m']:.2f} m    "
+        + (
+            f"impact speed {s['impact_speed_m_s']:.2f} m/s"
+            if s["impact_speed_m_s"] is not None and s["touchdowns"] > 0
+            else "no impact"
+        ),
+    ]
+    if result.lateness_ms:
+        lat = result.lateness_ms
+        lines.append(
+            f"pacing        lateness p50 {lat['p50']:.2f} ms  p95 {lat['p95']:.2f} ms  "
+            f"p99 {lat['p99']:.2f} ms  max {lat['max']:.2f} ms"
+        )
+    if result.log_path is not None:
+        lines.append(f"log           {result.log_path} ({result.log_rows} rows)")
+    return "\n".join(lines)
+
+
+def parse_set(items: Sequence[str] | None) -> dict[str, str]:
+    """``--set KEY=VALUE`` (repeatable) -> {dotted scenario path: text}; the text is read as a TOML
+    literal for non-string fields by :func:`sitl.scenario.apply_overrides`, which checks it."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ScenarioError([f"--set {item!r}: expected KEY=VALUE, e.g. payload.mass_kg=0.5"])
+        out[key.strip()] = value.strip()
+    return out
+
+
+def scenario_overrides(args: argparse.Namespace) -> dict[str, object]:
+    """The scenario overrides of ``sitl run`` / ``sitl fly`` / ``sitl endurance`` options:
+    ``--set`` first, then ``--airframe`` / ``--payload-kg`` (which win), seed and duration last."""
+    overrides: dict[str, object] = dict(parse_set(getattr(args, "set", None)))
+    if getattr(args, "airframe", None):
+        overrides["scenario.airframe"] = args.airframe
+    if getattr(args, "payload_kg", None) is not None:
+        overrides["payload.mass_kg"] = args.payload_kg
+    if getattr(args, "seed", None) is not None:
+        overrides["seed"] = args.seed
+    if getattr(args, "duration", None) is not None:
+        overrides["duration"] = args.duration
+    return overrides
+
+
+def _finite(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None  # strict JSON has no inf/nan
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    return x
+
+
+def run_json(scenario: Any, result: Any, **extra: Any) -> dict[str, Any]:
+    """The ``--json`` document of a run: ``Simulation.summary()`` keys (SI) plus ``wall_s``,
+    ``real_time_factor``, ``interrupted``, the scenario's name, seed and airframe, and ``extra``."""
+    doc: dict[str, Any] = {
+        "scenario": scenario.meta.name,
+        "seed": scenario.meta.seed,
+        "airframe": scenario.meta.airframe,
+        **result.summary,
+        "wall_s": result.wall_s,
+        "real_time_factor": result.real_time_factor,
+        "interrupted": bool(result.interrupted),
+    }
+    if getattr(result, "log_path", None) is not None:
+        doc["log"] = str(result.log_path)
+        doc["log_rows"] = result.log_rows
+    doc.update(extra)
+    return _finite(doc)
+
+
+def write_json(path: str | Path, doc: Mapping[str, Any]) -> None:
+    """Write ``doc`` as indented JSON (parents created)."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+
+
+def add_requirement_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--junit PATH`` and the ``--require-*`` limits of ``sitl endurance`` and ``sitl fly``."""
+    g = parser.add_argument_group("requirements (exit 1 with one line when one is not met)")
+    g.add_argument("--junit", metavar="PATH", help="JUnit XML report, one test case per requirement")
+    g.add_argument("--require-flight-time", type=float, metavar="MIN", help="flight time at least MIN [min]")
+    g.add_argument("--require-landing-soc", type=float, metavar="PCT", help="landing state of charge [%%]")
+    g.add_argument("--require-min-voltage", type=float, metavar="V", help="bus voltage never below V [V]")
+    g.add_argument(
+        "--max-impact", type=float, default=2.0, metavar="M_S", help="no crash: touchdown at most M_S (2.0)"
+    )
+
+
+def requirement_limits(args: argparse.Namespace) -> dict[str, float | None]:
+    """The ``standard_requirements`` keywords from :func:`add_requirement_arguments` options."""
+    return {
+        "flight_time_min": getattr(args, "require_flight_time", None),
+        "landing_soc_pct": getattr(args, "require_landing_soc", None),
+        "min_voltage_v": getattr(args, "require_min_voltage", None),
+        "max_impact_m_s": getattr(args, "max_impact", 2.0),
+    }
+
+
+def report_requirements(
+    args: argparse.Namespace, command: str, scenario: Any, requirements: list[Any], wall_s: float
+) -> int:
+    """Write ``--junit`` (when asked), print the one verdict line, return the exit status."""
+    from sitl.junit import write_junit
+    from sitl.requirements import exit_code_and_line
+
+    if getattr(args, "junit", None):
+        write_junit(
+            args.junit,
+            f"{command}.{scenario.meta.name}",
+            requirements,
+            wall_s,
+            properties={"scenario": scenario.meta.name, "seed": scenario.meta.seed,
+                        "airframe": scenario.meta.airframe},
+        )  # fmt: skip
+    code, line = exit_code_and_line(requirements)
+    gated = any(r.gated for r in requirements)
+    if code:
+        print(f"sitl {command}: {line}", file=sys.stderr)
+    elif gated:
+        print(f"requirements  {line}")
+    return code
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--set KEY=VALUE`` (repeatable), ``--airframe``, ``--payload-kg``: scenario overrides."""
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario field by its dotted path (repeatable), e.g. payload.mass_kg=0.5, "
+        "powertrain.battery=shepherd, wind.velocity_ned_m_s=[2,0,0]",
+    )
+    parser.add_argument("--airframe", metavar="NAME|PATH", help="override scenario.airframe (iris, paper)")
+    parser.add_argument("--payload-kg", type=float, metavar="KG", help="override payload.mass_kg [kg]")
+
+
+def _raise_keyboard_interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def install_stop_signals() -> None:
+    """Make SIGINT and SIGTERM end a run the way Ctrl-C does: summary printed, logs flushed.
+
+    A job started in the background by a non-interactive shell (CI runners, ``cmd &``) inherits
+    SIGINT as *ignored*, and Python then never raises KeyboardInterrupt; SIGTERM (``docker stop``,
+    CI time-outs) would kill without flushing. Only the main thread can install handlers.
+    """
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+

@@ -1,0 +1,41 @@
+"""``sitl endurance [SCENARIO]``: fly until the battery failsafe lands the vehicle, then report."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from sitl.cli.common import (
+    add_requirement_arguments,
+    add_scenario_arguments,
+    report_requirements,
+    requirement_limits,
+    scenario_overrides,
+)
+from sitl.scenario import load_scenario
+
+
+def register(sub: Any) -> None:
+    """Add ``sitl endurance`` to the subcommands."""
+    endu = sub.add_parser("endurance", help="fly until the battery failsafe lands the vehicle; report")
+    endu.add_argument("scenario", nargs="?", default="endurance", help="scenario (default: endurance)")
+    endu.add_argument("--seed", type=int, help="override scenario.seed")
+    endu.add_argument("--duration", type=float, help="cap on the simulated time [s]")
+    endu.add_argument("--json", metavar="PATH", help="write the report as JSON")
+    add_scenario_arguments(endu)
+    add_requirement_arguments(endu)
+    endu.set_defaults(func=cmd_endurance)
+
+
+def cmd_endurance(args: argparse.Namespace) -> int:
+    """Fly the endurance flight, print the report, check the requirements (exit 1 when unmet)."""
+    from sitl.endurance import format_report, requirements, run_endurance
+    from sitl.endurance import write_json as write_endurance_json
+
+    scenario = load_scenario(args.scenario, scenario_overrides(args))
+    result = run_endurance(scenario)
+    print(format_report(result))
+    if args.json:
+        write_endurance_json(result, args.json)
+    reqs = requirements(result, **requirement_limits(args))
+    return report_requirements(args, "endurance", scenario, reqs, result.wall_s)
