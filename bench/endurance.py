@@ -53,6 +53,7 @@ def parts(n: int = 20000) -> dict[str, float]:
     hsq = build_hil_state_quaternion(sample)
     q, rates = ap.estimator.attitude_rates()
     pos, vel = ap.estimator.position_velocity()
+    tick = ap.control_tick_state()  # (.., q_sp, rate_sp_in, g, st, alloc, dt, motors)
     t = [sim.time_us]
 
     def update() -> None:
@@ -67,27 +68,10 @@ def parts(n: int = 20000) -> dict[str, float]:
         "build_hil_state_quaternion": _per_call_us(lambda: build_hil_state_quaternion(sample), n),
         "Autopilot.update (mean, 50 Hz part amortized)": _per_call_us(update, n),
         "  of which compiled inner loop call": _per_call_us(
-            lambda: C.inner_loop(
-                q,
-                rates,
-                ap._q_sp,
-                ap._yaw_rate_ff,
-                ap._thrust,
-                ap._rate_sp_in,
-                False,
-                ap._g,
-                ap._st,
-                ap._alloc,
-                ap._dt,
-                ap._motors,
-            ),
-            n,
+            lambda: C.inner_loop(q, rates, tick[7], tick[3], tick[4], tick[8], False, *tick[9:]), n
         ),
         "  of which compiled position control (per 50 Hz call)": _per_call_us(
-            lambda: C.position_control(
-                pos, vel, ap._sp_pos, ap._sp_vel, ap._sp_yaw, ap._g, ap._pst, 0.02, ap._q_sp
-            ),
-            n,
+            lambda: C.position_control(pos, vel, *ap.position_control_state()), n
         ),
         "sim.set_actuators": _per_call_us(lambda: sim.set_actuators(be._last.controls, True), n),
     }

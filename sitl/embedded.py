@@ -360,7 +360,7 @@ def run_scenario_script(table: Mapping[str, Any], ap: Autopilot, time_us: int) -
     if mission:
         items = local_mission(
             mission,
-            float(ap._home()[2]),
+            float(ap.home_ned()[2]),
             table.get("mission_hold_s", 0.0),
             table.get("mission_speed_m_s"),
             bool(table.get("return_after_mission", False)),
@@ -423,7 +423,7 @@ class EmbeddedAutopilotBackend:
         if not self._script_done:
             self._script(time_us)
         self._last = cmd
-        if self.keep_events and ap._events:
+        if self.keep_events and ap.has_events:
             for sev, text in ap.pop_events():
                 self.events.append((time_us, sev, text))
 
@@ -513,7 +513,7 @@ class EmbeddedAutopilotBackend:
         ap = self.autopilot
         hsq = hil_state_quaternion_record(self._hsq)
         ap.update_before_control(time_us, None, hil_gps, hsq, battery)
-        if self.keep_events and ap._events:
+        if self.keep_events and ap.has_events:
             for sev, text in ap.pop_events():
                 self.events.append((time_us, sev, text))
         sim.set_armed(bool(self._last.mode & MAV_MODE_FLAG_SAFETY_ARMED))

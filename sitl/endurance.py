@@ -102,7 +102,7 @@ class _Monitor:
             self.soc_td = sim.soc
             self.rem_td = ap.status.battery_remaining_pct
         # altitude hold: only while a position set-point is held (not landing, not taking off)
-        sp_d = ap._sp_pos[2]
+        sp_d = ap.setpoint.pos[2]
         landing = ap.mode in ((MAIN_AUTO, SUB_LAND), (MAIN_AUTO, SUB_RTL))
         if flying and not landing and math.isfinite(sp_d) and ap.mode[1] != 2:
             below = float(sim.x[X_POS + 2]) - sp_d  # NED down: positive = below the set-point

@@ -114,7 +114,7 @@ def test_hold_keeps_position_within_20_cm_for_60_s_in_gusty_wind():
     f = Flight(wind={"velocity_ned_m_s": [2.0, 1.0, 0.0], "gust_std_m_s": 0.5, "gust_tau_s": 2.0})
     f.takeoff(5.0)
     f.run(8.0)  # let the integrators take up the mean wind
-    target = f.ap._sp_pos.copy()
+    target = f.ap.setpoint.pos.copy()
     t0 = f.t
     f.run(60.0)
     err = np.linalg.norm(_track(f, t0) - target, axis=1)
@@ -266,7 +266,7 @@ def test_out_of_range_parameters_are_refused():
 def test_parameter_change_reaches_the_controllers():
     f = Flight()
     f.ap.params.set("MC_ROLLRATE_P", 3.0)
-    assert f.ap._g[C.G_RATE_P] == 3.0
+    assert f.ap.gains[C.G_RATE_P] == 3.0
 
 
 def test_paper_plus_airframe_holds_at_fidelity_2():
@@ -275,7 +275,7 @@ def test_paper_plus_airframe_holds_at_fidelity_2():
     f.run(10.0)
     t0 = f.t
     f.run(10.0)
-    err = np.linalg.norm(_track(f, t0) - f.ap._sp_pos, axis=1)
+    err = np.linalg.norm(_track(f, t0) - f.ap.setpoint.pos, axis=1)
     assert err.max() < 0.1
 
 
@@ -346,3 +346,12 @@ def test_mission_refuses_unknown_commands_and_land_item_lands():
     f.run(60.0, lambda: not f.ap.armed)
     assert not f.ap.armed
     assert np.linalg.norm(f.pos[:2] - [5.0, 3.0]) < 0.5
+
+
+def test_every_mission_command_has_a_navigator_handler():
+    """set_mission accepts types.MISSION_COMMANDS: each must be flown by a handler of its own (an
+    item without one would be skipped silently)."""
+    from sitl.autopilot.navigator import Navigator
+    from sitl.autopilot.types import MISSION_COMMANDS
+
+    assert set(Navigator._ITEM_HANDLERS) == set(MISSION_COMMANDS)

@@ -101,8 +101,8 @@ def _fly_orbit(f: Flight, centre: np.ndarray, radius: float, velocity: float, al
     res = f.ap.orbit(radius, velocity, lat, lon, alt_amsl)
     assert res.accepted, res
     assert f.ap.mode == ORBIT and f.ap.status.custom_mode == custom_mode(3, 1) == 0x01030000
-    f.run(15.0, lambda: f.ap._orbit_t0_us is not None)
-    assert f.ap._orbit_t0_us is not None, "never joined the circle"
+    f.run(15.0, lambda: f.ap.orbit_joined)
+    assert f.ap.orbit_joined, "never joined the circle"
     f.run(2.0)  # speed ramp (1 m/s^2)
     rec = []
     swept, last = 0.0, None
@@ -148,11 +148,11 @@ def test_orbit_about_the_current_position_with_defaults_then_land_leaves_it():
     f.takeoff(5.0)
     here = f.pos
     assert f.ap.orbit(NAN, NAN, NAN, NAN, NAN, NAN).accepted  # all defaults: centre = here
-    o = f.ap._orbit
+    o = f.ap.orbit_state
     assert (o.radius, o.speed) == (4.0, 1.5)
     assert o.down == pytest.approx(here[2], abs=0.05)  # NaN altitude: the current one
     f.run(12.0)
-    assert f.ap._orbit_t0_us is not None
+    assert f.ap.orbit_joined
     assert math.hypot(*(f.pos - here)[:2]) == pytest.approx(4.0, abs=0.5)
     assert f.ap.land().accepted and f.ap.mode == LAND
 
@@ -216,7 +216,7 @@ def test_pymavlink_do_orbit_command_int_accepted_in_flight():
             hb = wait_for(m, "HEARTBEAT", lambda h: h.get_srcComponent() == 1, 5)
             assert hb.custom_mode == 0x01030000  # PX4 POSCTL (3) / ORBIT (1)
             assert hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
-            o = v.autopilot._orbit
+            o = v.autopilot.orbit_state
             assert (o.radius, o.speed) == (5.0, 2.0)
             assert o.down == pytest.approx(-6.0, abs=0.05)
             # COMMAND_LONG, MAVProxy style "long DO_ORBIT 20000 2": radius out of range -> DENIED
