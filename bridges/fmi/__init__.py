@@ -1,0 +1,8 @@
+"""FMI 2.0 co-simulation: the vehicle exported as an FMU, and FMUs of others run inside the simulator.
+
+``export``: ``sitl fmu export`` writes the vehicle and its powertrain as an FMU (pythonfmu) whose
+slave (``fmu_model``) steps the same compiled kernel as ``sitl run``; ``variables`` is its
+interface, named and united from the kernel's layout tables. ``import_battery`` runs a battery FMU
+(FMPy) in place of the built-in pack, ``import_controller`` a controller FMU in place of the
+embedded autopilot; ``fmu_check`` checks an FMU's variables against what the scenario maps.
+"""
