@@ -18,8 +18,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
-
-from tests.fmi_util import fmu_instances, write_scenario
+from fmi_util import fmu_instances, write_scenario
 
 fmpy = pytest.importorskip("fmpy")
 from fmpy.validation import validate_fmu  # noqa: E402
@@ -200,3 +199,21 @@ def test_a_step_that_is_not_a_multiple_of_the_physics_step_is_refused(exported):
         for status, text in messages
         if status == 3
     ), messages
+
+
+def test_sitl_fmu_export_command(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = tmp_path / "paper.fmu"
+    cmd = [sys.executable, "-m", "sitl", "fmu", "export", "--airframe", "paper", "--fidelity", "2"]
+    done = subprocess.run([*cmd, "--out", str(out)], env=env, capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    assert validate_fmu(str(out)) == []
+    carried = zipfile.ZipFile(out).read("resources/vehicle.toml").decode()
+    assert "fidelity = 2" in carried and 'airframe = "airframe.toml"' in carried
+    assert "paper" in zipfile.ZipFile(out).read("resources/airframe.toml").decode().lower()
+
+    bad = subprocess.run(
+        [*cmd[:-1], "7", "--out", str(tmp_path / "x.fmu")], env=env, capture_output=True, text=True
+    )
+    assert bad.returncode == 2 and not (tmp_path / "x.fmu").exists()
+    assert bad.stderr.strip().count("\n") == 0 and "scenario.fidelity = 7" in bad.stderr
