@@ -119,5 +119,6 @@ def test_takeoff_land_example():
 def test_waypoint_file_example():
     items = load_mission(EXAMPLES / "square.waypoints")
     assert [it["command"] for it in items] == [22, 16, 16, 16, 20]  # line 0 (home) skipped
-    assert {it["frame"] for it in items} == {6}
+    # positions relative to home (frame 3 -> 6); RTL has none: MAV_FRAME_MISSION, as QGC uploads it to PX4
+    assert [it["frame"] for it in items] == [6, 6, 6, 6, 2]
     assert os.access(EXAMPLES / "mavsdk_mission.py", os.R_OK)

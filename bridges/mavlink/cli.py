@@ -48,14 +48,32 @@ def vehicle_urls(args: argparse.Namespace, vehicle: int = 0) -> list[str]:
     return [str(parse_url(DEFAULT_URLS[0]).shifted(n + vehicle)), DEFAULT_URLS[1]]
 
 
-def mission_items(path: str | None) -> list[Any]:
+def mission_items(path: str | None, scenario: Any = None) -> list[Any]:
     """The autopilot's MissionItems of a QGC ``.plan`` / ``QGC WPL 110`` file (none without a path).
 
-    Raises :class:`bridges.mavlink.mission_files.MissionFileError` (one line) for a bad file.
+    The file is checked against the vehicle's home with PX4's first-waypoint distance check
+    (MIS_DIST_1WP: the scenario's ``[params]`` value, else PX4's 10 km) and every command against
+    what the autopilot flies. Raises :class:`bridges.mavlink.mission_files.MissionFileError` (one
+    line naming the item as the file numbers it) for a bad file.
     """
     if not path:
         return []
-    from bridges.mavlink.mission_files import load_mission
-    from sitl.autopilot.types import MissionItem
+    from bridges.mavlink.mission_files import DEFAULT_MIS_DIST_1WP_M, read_mission_file
+    from sitl.autopilot.types import MISSION_COMMANDS, MissionItem
+    from vehicle.world import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 
-    return [MissionItem(**f) for f in load_mission(path)]
+    params = dict(getattr(scenario, "params", None) or {})
+    mf = read_mission_file(path, (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M),
+                           float(params.get("MIS_DIST_1WP", DEFAULT_MIS_DIST_1WP_M)))  # fmt: skip
+    for seq, f in enumerate(mf.items):
+        if f["command"] not in MISSION_COMMANDS:
+            raise mf.error(seq, f"command {command_name(f['command'])} is not supported by the autopilot")
+    return [MissionItem(**f) for f in mf.items]
+
+
+def command_name(command: int) -> str:
+    """``22 (NAV_TAKEOFF)``: a MAV_CMD number with its common.xml name."""
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    entry = mavlink2.enums["MAV_CMD"].get(int(command))
+    return f"{command} ({entry.name.removeprefix('MAV_CMD_')})" if entry is not None else str(command)

@@ -139,6 +139,83 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef("COM_DISARM_LAND", R, 2.0, -1.0, 20.0, "s", "disarm this long after landing (-1 = never)"),
     ParamDef("COM_SPOOLUP_TIME", R, 1.0, 0.0, 5.0, "s", "collective ramp from idle when leaving the ground"),
     ParamDef("COM_ARM_WO_GPS", I, 0, 0, 1, "-", "allow arming without a 3D GPS fix"),
+    # --- PX4 v1.16 parameters of the mission, link-loss, failure-injection and geofence features (names,
+    # defaults and ranges from src/modules/navigator/mission_params.c, commander/commander_params.c,
+    # navigator/geofence_params.c, lib/systemlib/system_params.c, mavlink/mavlink_params.c)
+    ParamDef(
+        "MIS_DIST_1WP",
+        R,
+        10000.0,
+        -1.0,
+        100000.0,
+        "m",
+        "first waypoint farther from home than this: warning (PX4); `sitl fly` refuses the file; <= 0 off",
+    ),
+    ParamDef(
+        "MIS_YAW_TMT", R, -1.0, -1.0, 20.0, "s", "time to reach a mission heading before continuing (-1 wait)"
+    ),
+    ParamDef(
+        "MIS_YAW_ERR", R, 12.0, 0.0, 90.0, "deg", "heading error accepted as reached (CONDITION_YAW, ROI)"
+    ),
+    ParamDef(
+        "COM_DL_LOSS_T", I, 10, 5, 300, "s", "GCS data link lost after this long without a GCS heartbeat"
+    ),
+    ParamDef(
+        "NAV_DLL_ACT",
+        I,
+        0,
+        0,
+        6,
+        "-",
+        "data link loss action: 0 off, 1 hold, 2 return, 3 land, 5 terminate, 6 disarm",
+    ),
+    ParamDef(
+        "COM_RC_LOSS_T", R, 0.5, 0.0, 35.0, "s", "RC (MANUAL_CONTROL) lost after this long without input"
+    ),
+    ParamDef(
+        "NAV_RCL_ACT", I, 2, 1, 6, "-", "RC loss action: 1 hold, 2 return, 3 land, 5 terminate, 6 disarm"
+    ),
+    ParamDef("COM_RCL_EXCEPT", I, 0, 0, 7, "-", "RC loss ignored in: bit 0 mission, 1 hold, 2 offboard"),
+    ParamDef(
+        "COM_RC_IN_MODE",
+        I,
+        3,
+        0,
+        4,
+        "-",
+        "stick input: 0 RC, 1 joystick (MANUAL_CONTROL), 2/3 both, 4 none (here all stick input is MAVLink)",
+    ),
+    ParamDef("SYS_FAILURE_EN", I, 0, 0, 1, "-", "enable MAV_CMD_INJECT_FAILURE (failure injection)"),
+    ParamDef(
+        "GF_ACTION",
+        I,
+        2,
+        0,
+        5,
+        "-",
+        "geofence breach: 0 none, 1 warning, 2 hold, 3 return, 4 terminate, 5 land",
+    ),
+    ParamDef("GF_MAX_HOR_DIST", R, 0.0, 0.0, 10000.0, "m", "maximum horizontal distance from home (0 = off)"),
+    ParamDef("GF_MAX_VER_DIST", R, 0.0, 0.0, 10000.0, "m", "maximum height above home (0 = off)"),
+    ParamDef(
+        "MAV_SYS_ID",
+        I,
+        1,
+        1,
+        250,
+        "-",
+        "MAVLink system id (informative: the endpoint's sysid is set at start)",
+    ),
+    ParamDef(
+        "SYS_AUTOSTART",
+        I,
+        10016,
+        0,
+        9999999,
+        "-",
+        "airframe id QGroundControl reads (10016 = PX4's none_iris SITL quad); informative",
+    ),
+    ParamDef("SYS_HITL", I, 0, -1, 2, "-", "hardware in the loop (0: this is SITL); informative"),
 )
 del R, I
 

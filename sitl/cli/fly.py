@@ -56,15 +56,15 @@ def cmd_fly(args: argparse.Namespace) -> int:
     from sitl.served import fly
     from sitl.simulation import Simulation
 
+    scenario = served_scenario(args, args.duration or FLY_DURATION_S)
     try:
-        items = mission_items(args.file)
+        items = mission_items(args.file, scenario)  # checked against the scenario's MIS_DIST_1WP
     except MissionFileError as exc:
         print(f"sitl: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if not items:
         print(f"sitl: {args.file}: the mission is empty", file=sys.stderr)
         return EXIT_BAD_INPUT
-    scenario = served_scenario(args, args.duration or FLY_DURATION_S)
     sim = Simulation(scenario)
     ap = autopilot_for(sim)
     urls = list(args.mavlink or [])

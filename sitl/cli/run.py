@@ -227,7 +227,7 @@ def serve(args: argparse.Namespace) -> int:
     base = served_scenario(args, SERVE_DURATION_S)
     speed = args.speedup if getattr(args, "speedup", None) else 1.0
     try:
-        items = mission_items(args.mission)
+        items = mission_items(args.mission, base)
     except MissionFileError as exc:
         print(f"sitl: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

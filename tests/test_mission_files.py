@@ -1,0 +1,115 @@
+"""Mission files as planners write them (bridges/mavlink/mission_files.py, ``sitl fly``, ``run --mission``).
+
+The fixtures in tests/data/missions/ are public files of PX4, QGroundControl and ArduPilot (sources
+and licences in SOURCES.md beside them) and two written in their layouts for these tests.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from bridges.mavlink.mission_files import MissionFileError, check_against_home, read_mission_file
+from sitl.cli import main
+
+DATA = Path(__file__).parent / "data" / "missions"
+HOME = (47.397742, 8.545594, 488.0)  # the vehicle's home (PX4 SITL default, vehicle.world)
+
+
+def test_public_plans_parse_as_qgc_uploads_them():
+    box = read_mission_file(DATA / "px4_MC_mission_box.plan", HOME)
+    assert [it["command"] for it in box.items] == [22, 16, 16, 16, 16, 21]
+    assert box.where[0] == "item 1" and box.planned_home == pytest.approx(HOME)
+    multi = read_mission_file(DATA / "qgc_PX4SITL-PX4-MultiRotor.plan", HOME)
+    assert [it["command"] for it in multi.items] == [22, 16, 178, 16, 195, 16, 19, 16, 16, 16, 21]
+    speed, amsl, terrain = multi.items[2], multi.items[3], multi.items[5]
+    assert speed["frame"] == 2 and speed["param2"] == 10.0  # DO item: MAV_FRAME_MISSION
+    assert amsl["frame"] == 5 and amsl["z"] == pytest.approx(638.056)  # frame 0 -> GLOBAL_INT (AMSL)
+    # "calculated above terrain" (z null, Altitude 80): the flat world makes it 80 m above home
+    assert terrain["frame"] == 6 and terrain["z"] == 80.0
+    assert multi.items[6]["param1"] == 30.0  # NAV_LOITER_TIME 30 s
+
+
+def test_wpl_items_are_named_by_their_file_line_and_line_0_is_the_planned_home():
+    mf = read_mission_file(DATA / "zurich_jump_loiter.waypoints", HOME)
+    assert mf.planned_home == pytest.approx(HOME) and mf.home_where == "line 2"
+    assert mf.where[0] == "line 3"  # index 1 (the takeoff) is on the file's 3rd line
+    jump = mf.items[5]
+    assert jump["command"] == 177 and mf.where[5] == "line 8"
+    assert jump["param1"] == 2.0 and jump["param2"] == 2.0  # index 3 -> upload seq 2; repeat twice
+    assert {mf.items[k]["frame"] for k in (1, 3, 5, 8, 9)} == {2}  # DO/condition items: frame 3 -> 2
+
+
+def test_survey_flies_through_the_items_qgc_generated():
+    mf = read_mission_file(DATA / "zurich_survey.plan", HOME)
+    cmds = [it["command"] for it in mf.items]
+    assert cmds[:3] == [22, 530, 16] and cmds.count(206) == 6 and cmds[-1] == 20
+    assert mf.where[2] == "item 2 (survey) generated item 2"
+    jump = mf.items[cmds.index(177)]
+    assert jump["param1"] == 2.0  # doJumpId 3 is the survey's first waypoint, upload seq 2
+    assert [f["command"] for f in mf.fence] == [5001] * 4 + [5004]
+    assert mf.fence[0]["param1"] == 4 and mf.fence[4]["param1"] == 50.0
+    assert len(mf.rally) == 1 and mf.rally[0]["z"] == 20.0
+
+
+def test_a_mission_planned_on_another_continent_is_refused_naming_its_line():
+    with pytest.raises(MissionFileError) as err:
+        read_mission_file(DATA / "ardupilot_copter_loiterturns_mission.txt", HOME)
+    text = str(err.value)
+    assert "\n" not in text
+    assert "line 5: first waypoint 16513.0 km from the vehicle's home" in text  # Canberra
+    assert "MIS_DIST_1WP 10000 m" in text and "planned at home -35.363262, 149.165237 (line 2)" in text
+
+
+def test_first_waypoint_check_follows_mis_dist_1wp():
+    mf = read_mission_file(DATA / "qgc_simple_square.plan")
+    near = (47.397742 + 0.05, 8.545594, 488.0)  # 5.6 km north of the first waypoint
+    check_against_home(mf, near, 10_000.0)
+    with pytest.raises(MissionFileError, match="item 1: first waypoint 5.6 km"):
+        check_against_home(mf, near, 5_000.0)
+    check_against_home(mf, near, -1.0)  # <= 0: off, as in PX4
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47.39\t8.54\t488\t1\n1\t0\t3\t16\t0\n", "line 3: expected"),
+        ("QGC WPL 110\n\n1\t0\t3\t177\t9\t1\t0\t0\t0\t0\t0\t1\n", "line 3: DO_JUMP to index 9"),
+        ("QGC WPL 110\n1\t0\t3\t16\t0\t0\t0\t0\t0\t0\t10\t1\n", "line 2: command 16 without a position"),
+        ("QGC WPL 110\n1\t0\t3\t16\t0\t0\t0\t0\t95\t8\tnan\t1\n", "line 2: a field is not a finite number"),
+        ('{"fileType": "Plan", "mission": {"items": [{"type": "ComplexItem", "complexItemType": '
+         '"StructureScan"}]}}', "item 1: complex item 'StructureScan' cannot be flown"),
+        ('{"fileType": "Plan", "mission": {"items": [{"type": "SimpleItem", "command": "x"}]}}',
+         "item 1: command must be an integer"),
+    ],
+)  # fmt: skip
+def test_bad_files_are_refused_in_one_line(tmp_path, text, expected):
+    path = tmp_path / "bad.waypoints"
+    path.write_text(text)
+    with pytest.raises(MissionFileError, match=expected) as err:
+        read_mission_file(path)
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("command", ["fly", "run"])
+def test_every_command_refuses_a_far_file_with_exit_2(capsys, command):
+    path = DATA / "qgc_SectionTest.plan"  # planned near Redmond, WA
+    argv = ["fly", str(path)] if command == "fly" else ["run", "--mission", str(path), "--quiet",
+                                                         "--mavlink", "udpout://127.0.0.1:24789"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "item 1: first waypoint 8418.9 km" in err[0], err
+    assert "Traceback" not in err[0]
+
+
+def test_public_px4_mission_is_flown_end_to_end(tmp_path, capsys):
+    doc_path = tmp_path / "fly.json"
+    assert main(["fly", str(DATA / "px4_MC_safe_landing.plan"), "--json", str(doc_path)]) == 0
+    doc = json.loads(doc_path.read_text())
+    summary = doc
+    assert summary["flight_end"] == "landed"
+    assert 17.0 < summary["max_altitude_m"] < 19.5  # its takeoff and waypoints are 18 m above home
+    texts = [e[2] for e in doc["events"]]
+    assert "Mission finished" in texts or "Landing detected" in texts
