@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sitl.autopilot import mission_items
 from sitl.autopilot import orbit as orbit_geom
 from sitl.autopilot.modes import HOLD, LAND, MISSION, ORBIT, READY, RTL, TAKEOFF, Mode
 from sitl.autopilot.state import FlightState, nan3
@@ -67,6 +68,7 @@ class Navigator:
         self._mission_reached: list[int] = []
         self._wp_target: np.ndarray | None = None
         self._hold_until_us: int | None = None
+        self.items = mission_items.ItemState()  # DO_JUMP counts, ROI, the current loiter/yaw item
         # orbit; orbit_t0_us None = still flying to the circle
         self.orbit: orbit_geom.Orbit | None = None
         self.orbit_t0_us: int | None = None
@@ -298,6 +300,7 @@ class Navigator:
         self.mission_state = MISSION_STATE_NOT_STARTED if items else MISSION_STATE_NO_MISSION
         self._wp_target = None
         self._hold_until_us = None
+        self.items.reset()
         return ACCEPTED
 
     def set_mission_current(self, seq: int) -> CommandResult:
@@ -309,6 +312,7 @@ class Navigator:
         self.mission_seq = int(seq)
         self._wp_target = None
         self._hold_until_us = None
+        self.items.step_reset()
         if self.mission_state == MISSION_STATE_COMPLETE:
             self.mission_state = MISSION_STATE_PAUSED
         return ACCEPTED
@@ -317,6 +321,7 @@ class Navigator:
         """Entering MISSION after it completed flies it again from the first item."""
         if self.mission_state == MISSION_STATE_COMPLETE:
             self.mission_seq = 0
+            self.items.reset()  # DO_JUMP counts and ROI start again, as for a new mission
 
     def pop_mission_reached(self) -> list[int]:
         """Sequence numbers of the items reached since the last call."""
@@ -354,6 +359,7 @@ class Navigator:
         self.mission_seq += 1
         self._wp_target = None
         self._hold_until_us = None
+        self.items.step_reset()
         if self.mission_seq >= len(self.mission):
             self.mission_state = MISSION_STATE_COMPLETE
             self.state.event(MAV_SEVERITY_INFO, "Mission finished")
@@ -386,6 +392,7 @@ class Navigator:
                 continue
             verdict = handler(self, item, time_us, pos)
             if verdict is not _NEXT_ITEM:
+                mission_items.after_step(self, pos)  # heading to a location ROI
                 return verdict
         return False
 
@@ -478,7 +485,8 @@ class Navigator:
         MAV_CMD_NAV_TAKEOFF: _item_takeoff,
         MAV_CMD_NAV_LAND: _item_land,
         MAV_CMD_NAV_WAYPOINT: _item_waypoint,
+        **mission_items.HANDLERS,  # loiters, DO_JUMP, conditions, ROI, home, camera/gimbal/payload
     }
 
 
-_NEXT_ITEM = object()  # a mission-item handler's verdict: done, run the next item in this step
+_NEXT_ITEM = mission_items.NEXT_ITEM  # a handler's verdict: done, run the next item in this step

@@ -92,6 +92,12 @@ MISSION_COMMANDS = (
     MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_NAV_DELAY,
     MAV_CMD_DO_CHANGE_SPEED,
+    # flown by sitl/autopilot/mission_items.py (its HANDLERS; tests/test_mission_items.py keeps the
+    # two lists equal): loiters 17/18/19/31, CONDITION_DELAY/YAW 112/115, DO_JUMP 177, DO_SET_HOME 179,
+    # ROI 195/197/201, camera/gimbal/payload/actuator items (logged as events)
+    17, 18, 19, 31, 112, 115, 177, 179, 195, 197, 201,
+    187, 189, 200, 203, 204, 205, 206, 211, 214, 260, 530, 531, 532, 534, 1000, 1001, 2000, 2001, 2003,
+    2500, 2501, 42600,
 )
 # MAV_FRAME
 MAV_FRAME_GLOBAL = 0
