@@ -44,6 +44,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from common.schema import not_text
+
 __all__ = [
     "CirclePath",
     "FilteredPath",
@@ -341,6 +343,8 @@ def load_path_csv(source: str | Path) -> TablePath:
         text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise ValueError(f"{p}: cannot read: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{p}: {not_text(e)}") from None
     return parse_path_csv(text, label=p.name)
 
 

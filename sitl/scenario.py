@@ -5,7 +5,8 @@ for how long, from which initial state, in which wind, with which open-loop moto
 to log. Everything is SI; the units of every field are in the schema table below (``SCHEMA``).
 
 Validation is declarative: ``SCHEMA`` is one table of :class:`FieldSpec` rows (dotted path, kind,
-default, allowed range or choices, unit, description) and one engine walks it for every section.
+default, allowed range or choices, unit, description) and the engine of ``common.schema`` walks it
+for every section. This module holds the rows, the dataclasses and the loader.
 A handful of rules that relate two fields (``_RULES``) run after the per-field checks. All errors
 in a file are collected and raised together as one :class:`ScenarioError`, one per line, each
 naming the file, the dotted field, the bad value and what is allowed, e.g.::
@@ -18,20 +19,39 @@ Public API
 ``scenario_from_dict(data, *, source_path=None, check_airframe=True, label=None) -> Scenario``
 ``apply_overrides(data, overrides, *, label="override") -> dict``
 ``list_scenarios() -> list[tuple[str, str]]``, ``list_airframes() -> list[str]``
-``resolve_airframe(airframe, base_dir=None) -> Path``
+``resolve_airframe(airframe, base_dir=None) -> Path``, ``airframe_argument(text) -> str``
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
-import math
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
+
+from common.schema import (
+    INVALID,
+    KINDS,
+    REQUIRED,
+    Derived,
+    Err,
+    FieldSpec,
+    Range,
+    check_value,
+    describe_rows,
+    fmt_value,
+    not_text,
+    resolve,
+    type_name,
+)
+from sitl.autopilot.params import MAV_PARAM_TYPE_INT32, PARAMS, ParamDef
+from vehicle.airframe import AirframeError, load_airframe
+from vehicle.sensors import sensor_rows
 
 __all__ = [
     "FIDELITY_DEFAULTS",
@@ -50,6 +70,7 @@ __all__ = [
     "ScenarioError",
     "ScenarioMeta",
     "WindConfig",
+    "airframe_argument",
     "apply_overrides",
     "describe_schema",
     "list_airframes",
@@ -91,384 +112,6 @@ class ScenarioError(ValueError):
 
 
 # --------------------------------------------------------------------------------------------
-# Schema mechanism
-# --------------------------------------------------------------------------------------------
-
-
-class _Sentinel:
-    def __init__(self, name: str) -> None:
-        self._name = name
-
-    def __repr__(self) -> str:
-        return self._name
-
-
-REQUIRED: Any = _Sentinel("REQUIRED")  # FieldSpec.default: the field must be given
-_ABSENT: Any = _Sentinel("ABSENT")  # key not in the document
-_INVALID: Any = _Sentinel("INVALID")  # value already reported as an error; skip dependent checks
-
-
-def _fmt_num(x: float) -> str:
-    """Render a bound without float noise: 10000.0 -> '10000', 0.01 -> '0.01'."""
-    if isinstance(x, float) and x.is_integer() and abs(x) < 1e16:
-        return str(int(x))
-    return repr(x)
-
-
-def _fmt_value(v: object) -> str:
-    """Render a value as it would be written in TOML (so the user recognises it)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_fmt_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_fmt_value(x)}" for k, x in v.items()) + "}"
-    return repr(v)
-
-
-def _type_name(v: object) -> str:
-    names = {
-        bool: "a boolean",
-        int: "an integer",
-        float: "a float",
-        str: "a string",
-        list: "an array",
-        dict: "a table",
-    }
-    return names.get(type(v), type(v).__name__)
-
-
-@dataclass(frozen=True)
-class Range:
-    """Allowed interval of a number; ``None`` bound = unbounded; ``*_open`` = strict inequality.
-
-    Non-finite numbers (nan, inf) are never in range.
-    """
-
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    hi_open: bool = False
-    note: str = ""  # why the bound is what it is, appended to the message
-
-    def contains(self, x: float) -> bool:
-        if not math.isfinite(x):
-            return False
-        if self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo):
-            return False
-        if self.hi is not None and (x >= self.hi if self.hi_open else x > self.hi):
-            return False
-        return True
-
-    def describe(self, unit: str = "", var: str = "value") -> str:
-        """E.g. ``0 <= value <= 30 m/s`` or ``value > 0 s``."""
-        lo = None if self.lo is None else f"{_fmt_num(self.lo)} {'<' if self.lo_open else '<='} "
-        hi = None if self.hi is None else f" {'<' if self.hi_open else '<='} {_fmt_num(self.hi)}"
-        if lo and hi:
-            text = f"{lo}{var}{hi}"
-        elif lo:
-            text = f"{var} {'>' if self.lo_open else '>='} {_fmt_num(self.lo)}"
-        elif hi:
-            text = f"{var}{hi}"
-        else:
-            text = "any finite number"
-        if unit:
-            text += f" {unit}"
-        if self.note:
-            text += f"; {self.note}"
-        return text
-
-
-@dataclass(frozen=True)
-class Derived:
-    """A default computed from other, already resolved fields (or ``$stem``, the file stem).
-
-    ``fn`` receives the dependency values in the order of ``deps``; ``text`` documents it.
-    """
-
-    deps: tuple[str, ...]
-    fn: Callable[..., object]
-    text: str
-
-
-@dataclass(frozen=True)
-class FieldSpec:
-    """One row of the schema table.
-
-    path:     dotted path in the document (``"wind.gust_std_m_s"``); a path without a dot is a whole
-              section passed through as a table (``"sensors"``).
-    kind:     key of ``_KINDS`` (``str``, ``int``, ``float``, ``bool``, ``vector``, ``table``,
-              ``number_table``, ``table_array``).
-    default:  ``REQUIRED``, ``None`` (optional, absent -> None), a :class:`Derived`, or a value in
-              document form (what you would write in the TOML file).
-    range:    one :class:`Range` for a number or for every element of a vector, or one per element.
-    choices:  allowed values (for strings).
-    norm:     allowed Euclidean norm of a vector.
-    check:    extra single-value rule, returns an error fragment or None.
-    items:    the schema of each table of a ``table_array``.
-    to_model / to_doc: convert between document form and the dataclass field (default identity).
-    """
-
-    path: str
-    kind: str
-    default: object = REQUIRED
-    range: Range | tuple[Range, ...] | None = None
-    choices: tuple[object, ...] | None = None
-    unit: str = ""
-    description: str = ""
-    size: int = 0
-    norm: Range | None = None
-    check: Callable[[Any], str | None] | None = None
-    items: tuple[FieldSpec, ...] = ()
-    to_model: Callable[[Any], Any] | None = None
-    to_doc: Callable[[Any], Any] | None = None
-
-    @property
-    def key(self) -> str:
-        return self.path.rpartition(".")[2]
-
-
-_Err = Callable[[str], None]
-
-
-class _Mismatch(Exception):
-    """Raised by a kind parser: the value is not of the expected type."""
-
-    def __init__(self, expected: str) -> None:
-        super().__init__(expected)
-        self.expected = expected
-
-
-def _is_number(v: object) -> bool:
-    # bool is an int subclass in Python; `true` is never a number in a scenario
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
-def _parse_str(v: object, spec: FieldSpec, path: str, err: _Err) -> object:
-    if not isinstance(v, str):
-        raise _Mismatch("a string")
-    return v
-
-
-def _parse_int(v: object, spec: FieldSpec, path: str, err: _Err) -> object:
-    # floats are refused even when integral: an int field (rate, seed) written 1000.5 is a mistake
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise _Mismatch("an integer")
-    return v
-
-
-def _parse_float(v: object, spec: FieldSpec, path: str, err: _Err) -> object:
-    if not _is_number(v):
-        raise _Mismatch("a number")
-    return float(v)  # type: ignore[arg-type]
-
-
-def _parse_bool(v: object, spec: FieldSpec, path: str, err: _Err) -> object:
-    if not isinstance(v, bool):
-        raise _Mismatch("a boolean (true or false)")
-    return v
-
-
-def _parse_vector(v: object, spec: FieldSpec, path: str, err: _Err) -> object:
-    if not isinstance(v, list | tuple) or len(v) != spec.size or not all(_is_number(x) for x in v):
-        raise _Mismatch(f"an array of {spec.size} numbers")
-    return tuple(float(x) for x in v)
-
-
-def _parse_table(v: object, spec: FieldSpec, path: str, err: _Err) -> object:
-    if not isinstance(v, dict):
-        raise _Mismatch("a table")
-    return copy.deepcopy(v)  # the scenario must not alias the caller's document
-
-
-def _parse_number_table(v: object, spec: FieldSpec, path: str, err: _Err) -> object:
-    if not isinstance(v, dict):
-        raise _Mismatch("a table of name = number")
-    ok = True
-    for name, x in v.items():
-        if not _is_number(x):
-            err(
-                f"{path}.{name} = {_fmt_value(x)} has the wrong type (expected a number, got {_type_name(x)})"
-            )
-            ok = False
-        elif not math.isfinite(x):
-            err(f"{path}.{name} = {_fmt_value(x)} is out of range (allowed any finite number)")
-            ok = False
-    return dict(v) if ok else _INVALID
-
-
-def _parse_table_array(v: object, spec: FieldSpec, path: str, err: _Err) -> object:
-    if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
-        raise _Mismatch("an array of tables ([[" + path + "]])")
-    items = [_resolve(item, spec.items, f"{path}[{i}]", err, {}) for i, item in enumerate(v)]
-    if any(x is _INVALID for item in items for x in item.values()):
-        return _INVALID
-    return tuple(items)
-
-
-def _vector_doc(v: tuple[float, ...]) -> list[float]:
-    return list(v)
-
-
-@dataclass(frozen=True)
-class _Kind:
-    parse: Callable[[object, FieldSpec, str, _Err], object]
-    to_doc: Callable[[Any], Any] = lambda v: v
-
-
-# Registry of value kinds (convention 10: a table, not an if-chain).
-_KINDS: dict[str, _Kind] = {
-    "str": _Kind(_parse_str),
-    "int": _Kind(_parse_int),
-    "float": _Kind(_parse_float),
-    "bool": _Kind(_parse_bool),
-    "vector": _Kind(_parse_vector, _vector_doc),
-    "table": _Kind(_parse_table, copy.deepcopy),
-    "number_table": _Kind(_parse_number_table, dict),
-    "table_array": _Kind(_parse_table_array, lambda v: [dict(x) for x in v]),
-}
-
-
-def _schema_tree(fields: Sequence[FieldSpec]) -> dict[str, Any]:
-    """Nested dict of the expected keys: section -> key -> FieldSpec (leaf)."""
-    tree: dict[str, Any] = {}
-    for spec in fields:
-        node = tree
-        *parents, leaf = spec.path.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = spec
-    return tree
-
-
-def _join(prefix: str, key: str) -> str:
-    return f"{prefix}.{key}" if prefix else key
-
-
-def _check_unknown(data: Mapping[str, Any], tree: Mapping[str, Any], prefix: str, err: _Err) -> None:
-    """Report keys not in the schema and sections that are not tables."""
-    for key, value in data.items():
-        full = _join(prefix, key)
-        node = tree.get(key)
-        if node is None:
-            err(f"unknown field '{full}' (known: {', '.join(tree)})")
-        elif isinstance(node, dict):
-            if isinstance(value, dict):
-                _check_unknown(value, node, full, err)
-            else:
-                err(
-                    f"{full} = {_fmt_value(value)} has the wrong type (expected a table [{full}], "
-                    f"got {_type_name(value)})"
-                )
-
-
-def _lookup(data: Mapping[str, Any], path: str) -> Any:
-    node: Any = data
-    *parents, leaf = path.split(".")
-    for p in parents:
-        node = node.get(p, _ABSENT)
-        if node is _ABSENT:
-            return _ABSENT
-        if not isinstance(node, dict):
-            return _INVALID  # the section's type error is already reported
-    return node.get(leaf, _ABSENT)
-
-
-def _check_value(spec: FieldSpec, raw: object, path: str, err: _Err) -> object:
-    """Type-check, convert and range-check one value; report and return _INVALID on failure."""
-    try:
-        value = _KINDS[spec.kind].parse(raw, spec, path, err)
-    except _Mismatch as m:
-        err(
-            f"{path} = {_fmt_value(raw)} has the wrong type (expected {m.expected}"
-            + (f" [{spec.unit}]" if spec.unit else "")
-            + f", got {_type_name(raw)})"
-        )
-        return _INVALID
-    if value is _INVALID:
-        return _INVALID
-    ok = True
-    # messages quote the value as written (an int 0 in a float field reads "0", not "0.0")
-    if spec.choices is not None and value not in spec.choices:
-        allowed = " | ".join(_fmt_value(c) for c in spec.choices)
-        err(f"{path} = {_fmt_value(raw)} is not an allowed choice (allowed: {allowed})")
-        ok = False
-    if spec.range is not None:
-        if spec.kind == "vector":
-            ranges = spec.range if isinstance(spec.range, tuple) else (spec.range,) * spec.size
-            for i, (x, r) in enumerate(zip(value, ranges, strict=True)):  # type: ignore[arg-type]
-                if not r.contains(x):
-                    err(
-                        f"{path}[{i}] = {_fmt_value(raw[i])} is out of range "  # type: ignore[index]
-                        f"(allowed {r.describe(spec.unit)})"
-                    )
-                    ok = False
-        else:
-            assert isinstance(spec.range, Range)
-            if not spec.range.contains(value):  # type: ignore[arg-type]
-                err(f"{path} = {_fmt_value(raw)} is out of range (allowed {spec.range.describe(spec.unit)})")
-                ok = False
-    if spec.norm is not None and ok:
-        n = math.sqrt(sum(x * x for x in value))  # type: ignore[union-attr]
-        if not spec.norm.contains(n):
-            err(
-                f"{path} = {_fmt_value(raw)} is out of range (|value| = {n:.6g}; "
-                f"allowed {spec.norm.describe(spec.unit, var='|value|')})"
-            )
-            ok = False
-    if spec.check is not None and ok:
-        problem = spec.check(value)
-        if problem:
-            err(f"{path} = {_fmt_value(raw)} {problem}")
-            ok = False
-    return value if ok else _INVALID
-
-
-def _default(
-    spec: FieldSpec, resolved: Mapping[str, Any], ctx: Mapping[str, Any], path: str, err: _Err
-) -> object:
-    d = spec.default
-    if d is REQUIRED:
-        err(
-            f"missing required field '{path}' ({spec.description}"
-            + (f" [{spec.unit}]" if spec.unit else "")
-            + ")"
-        )
-        return _INVALID
-    if isinstance(d, Derived):
-        args = [resolved.get(dep, ctx.get(dep, _INVALID)) for dep in d.deps]
-        if any(a is _INVALID for a in args):
-            return _INVALID  # a dependency is already reported as wrong
-        return d.fn(*args)
-    if d is None:
-        return None
-    # defaults are written in document form and go through the same parser (list -> tuple, int ->
-    # float), so a scenario built from defaults is indistinguishable from one that spells them out
-    return _KINDS[spec.kind].parse(copy.deepcopy(d), spec, path, err)
-
-
-def _resolve(
-    data: Mapping[str, Any], fields: Sequence[FieldSpec], prefix: str, err: _Err, ctx: Mapping[str, Any]
-) -> dict[str, Any]:
-    """Validate ``data`` against ``fields``; return {field path: value in document form}.
-
-    Fields are resolved in table order, so a :class:`Derived` default may use earlier fields.
-    """
-    _check_unknown(data, _schema_tree(fields), prefix, err)
-    resolved: dict[str, Any] = {}
-    for spec in fields:
-        full = _join(prefix, spec.path)
-        raw = _lookup(data, spec.path)
-        if raw is _INVALID:
-            resolved[spec.path] = _INVALID
-        elif raw is _ABSENT:
-            resolved[spec.path] = _default(spec, resolved, ctx, full, err)
-        else:
-            resolved[spec.path] = _check_value(spec, raw, full, err)
-    return resolved
-
 
 # --------------------------------------------------------------------------------------------
 # The schema table
@@ -506,6 +149,29 @@ def _battery_to_doc(v: str | None) -> str:
 _UNIT = Range(0.0, 1.0)
 _POS = Range(-1e4, 1e4)
 
+
+def _integral(value: float) -> str | None:
+    return None if float(value).is_integer() else "is not an integer (the parameter is INT32)"
+
+
+def _param_row(d: ParamDef) -> FieldSpec:
+    return FieldSpec(
+        d.name,
+        "float",
+        None,
+        Range(d.lo, d.hi),
+        unit="" if d.unit == "-" else d.unit,
+        description=d.description,
+        check=_integral if d.type == MAV_PARAM_TYPE_INT32 else None,
+    )
+
+
+_PARAM_ROWS: tuple[FieldSpec, ...] = tuple(_param_row(d) for d in PARAMS)
+
+
+def _param_hi(name: str) -> float:
+    return next(d.hi for d in PARAMS if d.name == name)
+
 _SCHEDULE_ITEM: tuple[FieldSpec, ...] = (
     FieldSpec(
         "t_s",
@@ -522,6 +188,49 @@ _SCHEDULE_ITEM: tuple[FieldSpec, ...] = (
         _UNIT,
         size=4,
         description="normalised motor commands 0..1, PX4 quad-X order",
+    ),
+)
+
+_AUTOPILOT_ROWS: tuple[FieldSpec, ...] = (
+    FieldSpec("enabled", "bool", None, description="fly the embedded autopilot (with defaults)"),
+    FieldSpec(
+        "takeoff_s",
+        "float",
+        None,
+        Range(0.0, 86400.0),
+        unit="s",
+        description="arm and take off at this time (absent: stay on the ground)",
+    ),
+    FieldSpec(
+        "takeoff_alt_m",
+        "float",
+        None,
+        Range(0.0, 500.0, lo_open=True, note="the takeoff command's limit"),
+        unit="m",
+        description="takeoff altitude above home (absent: MIS_TAKEOFF_ALT)",
+    ),
+    FieldSpec(
+        "mission",
+        "vector_array",
+        None,
+        (_POS, _POS, Range(0.0, 500.0, lo_open=True, note="altitude above home")),
+        unit="m",
+        size=3,
+        description="waypoints [north, east, altitude above home], flown after takeoff",
+    ),
+    FieldSpec(
+        "mission_hold_s", "float", None, Range(0.0, 3600.0), unit="s", description="hold at each waypoint"
+    ),
+    FieldSpec(
+        "mission_speed_m_s",
+        "float",
+        None,
+        Range(0.0, _param_hi("MPC_XY_VEL_MAX"), lo_open=True, note="MPC_XY_VEL_MAX's range"),
+        unit="m/s",
+        description="DO_CHANGE_SPEED before the first waypoint (absent: MPC_XY_CRUISE)",
+    ),
+    FieldSpec(
+        "return_after_mission", "bool", None, description="a NAV_RETURN_TO_LAUNCH item at the end"
     ),
 )
 
@@ -708,87 +417,90 @@ SCHEMA: tuple[FieldSpec, ...] = (
         to_model=_schedule_to_model,
         to_doc=_schedule_to_doc,
     ),
-    # pass-through sections (validated by their own modules)
-    FieldSpec("sensors", "table", {}, description="sensor configuration (validated by vehicle.sensors)"),
+    # [sensors]: the rows of vehicle.sensors (a key given overrides SensorParams' default)
+    FieldSpec(
+        "sensors",
+        "table",
+        {},
+        items=sensor_rows(),
+        description="sensor rates, noise and GPS status (vehicle.sensors.SensorParams)",
+    ),
     # [log]
     FieldSpec("log.rate_hz", "float", 50.0, Range(1.0, 1000.0), unit="Hz", description="logging rate"),
     FieldSpec("log.path", "str", None, description="log file path; absent = no file"),
-    FieldSpec("autopilot", "table", {}, description="autopilot configuration (validated by sitl.autopilot)"),
-    FieldSpec("params", "number_table", {}, description="autopilot parameters, name = number"),
+    # [autopilot]: the scenario's script for the embedded autopilot (sitl.embedded); a non-empty
+    # table selects that autopilot, so only the keys given are kept
+    FieldSpec("autopilot", "table", {}, items=_AUTOPILOT_ROWS, description="embedded autopilot script"),
+    # [params]: autopilot parameters by PX4 name, with the ranges of sitl.autopilot.params
+    FieldSpec("params", "table", {}, items=_PARAM_ROWS, description="autopilot parameters, name = number"),
 )
 
 _SPECS_BY_PATH: dict[str, FieldSpec] = {s.path: s for s in SCHEMA}
 
 
 # Rules relating two or more fields. Each gets the resolved document-form values and an error
-# callback; values already reported wrong are _INVALID and the rule skips them.
-def _rule_release_after_attach(r: Mapping[str, Any], err: _Err) -> None:
+# callback; values already reported wrong are INVALID and the rule skips them.
+def _rule_release_after_attach(r: Mapping[str, Any], err: Err) -> None:
     attach, release = r["payload.attach_s"], r["payload.release_s"]
-    if _INVALID not in (attach, release) and release is not None and not release > attach:
+    if INVALID not in (attach, release) and release is not None and not release > attach:
         err(
-            f"payload.release_s = {_fmt_value(release)} is out of range "
-            f"(allowed value > payload.attach_s = {_fmt_value(attach)} s)"
+            f"payload.release_s = {fmt_value(release)} is out of range "
+            f"(allowed value > payload.attach_s = {fmt_value(attach)} s)"
         )
 
 
-def _rule_schedule(r: Mapping[str, Any], err: _Err) -> None:
+def _rule_schedule(r: Mapping[str, Any], err: Err) -> None:
     mode, schedule = r["input.mode"], r["input.schedule"]
-    if _INVALID in (mode, schedule):
+    if INVALID in (mode, schedule):
         return
     if mode == "schedule" and not schedule:
         err('input.mode = "schedule" needs at least one [[input.schedule]] table (t_s, throttle)')
     if mode != "schedule" and schedule:
-        err(f'input.schedule is given but input.mode = {_fmt_value(mode)} (set input.mode = "schedule")')
+        err(f'input.schedule is given but input.mode = {fmt_value(mode)} (set input.mode = "schedule")')
     # compare the integer µs that the simulation will use, so two times that round together collide
     for i in range(1, len(schedule)):
         t, prev = schedule[i]["t_s"], schedule[i - 1]["t_s"]
         if round(t * US_PER_S) <= round(prev * US_PER_S):
             err(
-                f"input.schedule[{i}].t_s = {_fmt_value(t)} is not strictly increasing "
-                f"(allowed value > input.schedule[{i - 1}].t_s = {_fmt_value(prev)} s)"
+                f"input.schedule[{i}].t_s = {fmt_value(t)} is not strictly increasing "
+                f"(allowed value > input.schedule[{i - 1}].t_s = {fmt_value(prev)} s)"
             )
 
 
-def _rule_on_ground(r: Mapping[str, Any], err: _Err) -> None:
+def _rule_on_ground(r: Mapping[str, Any], err: Err) -> None:
     pos, on_ground = r["initial.position_ned_m"], r["initial.on_ground"]
-    if _INVALID not in (pos, on_ground) and on_ground and pos[2] != 0.0:
+    if INVALID not in (pos, on_ground) and on_ground and pos[2] != 0.0:
         err(
-            f"initial.on_ground = true but initial.position_ned_m[2] = {_fmt_value(pos[2])} "
+            f"initial.on_ground = true but initial.position_ned_m[2] = {fmt_value(pos[2])} "
             "(on the ground means z = 0 m; set on_ground = false to start in the air)"
         )
 
 
-_RULES: tuple[Callable[[Mapping[str, Any], _Err], None], ...] = (
+def _rule_mission_takeoff_alt(r: Mapping[str, Any], err: Err) -> None:
+    # with a mission, takeoff_alt_m becomes MIS_TAKEOFF_ALT (sitl.embedded.run_scenario_script)
+    table = r["autopilot"]
+    if table is INVALID or not table.get("mission") or "takeoff_alt_m" not in table:
+        return
+    row = next(row for row in _PARAM_ROWS if row.path == "MIS_TAKEOFF_ALT")
+    alt = table["takeoff_alt_m"]
+    if not row.range.contains(alt):  # type: ignore[union-attr]
+        err(
+            f"autopilot.takeoff_alt_m = {fmt_value(alt)} is out of range with a mission "
+            f"(allowed {row.range.describe(row.unit)}, the range of MIS_TAKEOFF_ALT)"  # type: ignore[union-attr]
+        )
+
+
+_RULES: tuple[Callable[[Mapping[str, Any], Err], None], ...] = (
     _rule_release_after_attach,
     _rule_schedule,
     _rule_on_ground,
+    _rule_mission_takeoff_alt,
 )
 
 
 def describe_schema() -> str:
     """The schema as a plain-text table (for ``sitl check --help`` or docs)."""
-    rows = []
-    for s in SCHEMA:
-        if s.default is REQUIRED:
-            default = "required"
-        elif isinstance(s.default, Derived):
-            default = f"from {s.default.text}"
-        elif s.default is None:
-            default = "absent"
-        else:
-            default = _fmt_value(s.default)
-        if s.choices:
-            allowed = " | ".join(_fmt_value(c) for c in s.choices)
-        elif isinstance(s.range, tuple):
-            allowed = ", ".join(r.describe() for r in s.range)
-        elif s.range is not None:
-            allowed = s.range.describe()
-        elif s.norm is not None:
-            allowed = s.norm.describe(var="|value|")
-        else:
-            allowed = ""
-        rows.append(f"{s.path:28} {s.kind:12} {s.unit:5} {default:22} {allowed:40} {s.description}")
-    return "\n".join(rows)
+    return describe_rows(SCHEMA)
 
 
 # --------------------------------------------------------------------------------------------
@@ -938,7 +650,7 @@ class Scenario:
             attr, _cls = _SECTIONS[section]
             obj = getattr(self, attr)
             value = getattr(obj, key) if key else obj
-            value = (spec.to_doc or _KINDS[spec.kind].to_doc)(value)
+            value = (spec.to_doc or KINDS[spec.kind].to_doc)(value)
             if value is None:
                 continue  # TOML has no null: an absent optional field
             if key:
@@ -982,6 +694,13 @@ def resolve_airframe(airframe: str, base_dir: Path | None = None) -> Path:
     return _airframe_dir() / f"{airframe}.toml"
 
 
+def airframe_argument(airframe: str) -> str:
+    """A command line's airframe (``--airframe``): a path is made absolute against the working
+    directory (a scenario file's own ``scenario.airframe`` is relative to that file); a bundled
+    name is kept."""
+    return str(resolve_airframe(airframe, Path.cwd())) if _looks_like_path(airframe) else airframe
+
+
 def _airframe_problem(airframe: str, path: Path) -> str | None:
     if path.is_file():
         return None
@@ -999,7 +718,7 @@ def list_scenarios() -> list[tuple[str, str]]:
         try:
             meta = tomllib.loads(p.read_text(encoding="utf-8")).get("scenario", {})
             desc = meta.get("description", "") if isinstance(meta, dict) else ""
-        except (OSError, tomllib.TOMLDecodeError) as e:
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
             desc = f"(unreadable: {e})"
         out.append((p.stem, str(desc)))
     return out
@@ -1036,7 +755,7 @@ def _set_path(doc: dict[str, Any], path: str, value: object) -> None:
     node[leaf] = value
 
 
-_UNCHECKED: Any = _Sentinel("UNCHECKED")  # an override into a pass-through table: any value
+_UNCHECKED: Any = object()  # an override into a pass-through table: any value
 
 
 def _override_spec(path: str) -> FieldSpec | None:
@@ -1044,15 +763,24 @@ def _override_spec(path: str) -> FieldSpec | None:
     (``params.<name>`` must still be a number)."""
     if path in _SPECS_BY_PATH:
         return _SPECS_BY_PATH[path]
-    section, dot, _ = path.partition(".")
+    section, dot, key = path.partition(".")
     spec = _SPECS_BY_PATH.get(section)
     if spec is None or not dot:
         return None
     if spec.kind == "number_table":
         return FieldSpec(path, "float", range=Range(), description=spec.description)
     if spec.kind == "table":
-        return _UNCHECKED
+        if not spec.items:
+            return _UNCHECKED
+        row = next((r for r in spec.items if r.path == key), None)
+        return None if row is None else dataclasses.replace(row, path=path)
     return None
+
+
+# every path an override may name: the rows and the keys of the tables with rows
+_OVERRIDE_PATHS: list[str] = list(_SPECS_BY_PATH) + [
+    f"{spec.path}.{row.path}" for spec in SCHEMA if spec.kind == "table" for row in spec.items
+]
 
 
 def _parse_literal(text: str) -> object:
@@ -1084,14 +812,14 @@ def apply_overrides(
         path = OVERRIDE_ALIASES.get(key, key)
         spec = _override_spec(path)
         if spec is None:
-            close = difflib.get_close_matches(path, list(_SPECS_BY_PATH) + list(OVERRIDE_ALIASES), n=3)
+            close = difflib.get_close_matches(path, _OVERRIDE_PATHS + list(OVERRIDE_ALIASES), n=3)
             hint = f"did you mean: {', '.join(close)}" if close else f"known: {', '.join(_SPECS_BY_PATH)}"
             err(f"unknown field '{path}' ({hint})")
             continue
         if spec is not _UNCHECKED:
             if isinstance(value, str) and spec.kind != "str":
                 value = _parse_literal(value)
-            if _check_value(spec, value, path, err) is _INVALID:
+            if check_value(spec, value, path, err) is INVALID:
                 continue
         _set_path(doc, path, copy.deepcopy(value))
     if errors:
@@ -1121,19 +849,24 @@ def scenario_from_dict(
         errors.append(f"{label}: {msg}")
 
     if not isinstance(data, Mapping):
-        raise ScenarioError([f"{label}: a scenario must be a table, got {_type_name(data)}"])
+        raise ScenarioError([f"{label}: a scenario must be a table, got {type_name(data)}"])
     ctx = {"$stem": src.stem if src else "scenario"}
-    resolved = _resolve(data, SCHEMA, "", err, ctx)
+    resolved = resolve(data, SCHEMA, "", err, ctx)
     for rule in _RULES:
         rule(resolved, err)
 
     airframe = resolved["scenario.airframe"]
     airframe_path = Path()
-    if airframe is not _INVALID:
+    if airframe is not INVALID:
         airframe_path = resolve_airframe(airframe, src.parent if src else None)
         problem = _airframe_problem(airframe, airframe_path) if check_airframe else None
         if problem:
-            err(f"scenario.airframe = {_fmt_value(airframe)} {problem}")
+            err(f"scenario.airframe = {fmt_value(airframe)} {problem}")
+        elif check_airframe:
+            try:  # every airframe field and its physics, now rather than when the vehicle is built
+                load_airframe(airframe_path)
+            except AirframeError as e:
+                errors.extend(str(e).splitlines())
     if errors:
         raise ScenarioError(errors)
 
@@ -1172,6 +905,8 @@ def load_scenario(
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError([f"{path.name}: invalid TOML: {e}"]) from None
+    except UnicodeDecodeError as e:
+        raise ScenarioError([f"{path.name}: {not_text(e)}"]) from None
     except OSError as e:
         raise ScenarioError([f"{path}: cannot read: {e.strerror or e}"]) from None
     if overrides:

@@ -7,6 +7,7 @@ test here runs whether or not vehicle/airframes/*.toml exist yet.
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import textwrap
 import tomllib
 from pathlib import Path
@@ -16,12 +17,13 @@ import tomli_w
 
 from sitl import scenario as sc
 from sitl.scenario import ScenarioError, apply_overrides, list_scenarios, load_scenario, scenario_from_dict
+from vehicle.airframe import bundled_airframe_path
 
 
 @pytest.fixture
 def write(tmp_path: Path):
     """Write a scenario file (with an airframe file beside it) and return its path."""
-    (tmp_path / "frame.toml").write_text('name = "test frame"\n')
+    shutil.copy(bundled_airframe_path("iris"), tmp_path / "frame.toml")
 
     def _write(body: str, name: str = "case.toml", airframe: str | None = "frame.toml") -> Path:
         head = f'[scenario]\nairframe = "{airframe}"\n' if airframe is not None else "[scenario]\n"
@@ -91,8 +93,8 @@ def test_full_file_values_and_schedule_in_integer_microseconds(write):
         [[input.schedule]]
         t_s = 0.1234567
         throttle = [0.6, 0.6, 0.6, 1]
-        [sensors.imu]
-        accel_noise = 0.1
+        [sensors]
+        accel_noise_m_s2 = 0.1
         [params]
         MPC_XY_P = 0.95
     """)
@@ -101,7 +103,7 @@ def test_full_file_values_and_schedule_in_integer_microseconds(write):
     assert s.initial.position_ned_m == (1.0, 2.0, -3.0)
     assert s.initial.on_ground is False  # default follows z != 0
     assert s.input.schedule == ((0, (0.5, 0.5, 0.5, 0.5)), (123457, (0.6, 0.6, 0.6, 1.0)))
-    assert s.sensors == {"imu": {"accel_noise": 0.1}}
+    assert s.sensors == {"accel_noise_m_s2": 0.1}
     assert s.params == {"MPC_XY_P": 0.95}
 
 
@@ -270,7 +272,7 @@ def test_release_must_follow_attach(write):
 
 def test_params_must_be_numbers(write):
     (err,) = errors_of(write('[params]\nMPC_XY_P = "fast"\n'))
-    assert 'params.MPC_XY_P = "fast" has the wrong type (expected a number, got a string)' in err
+    assert 'params.MPC_XY_P = "fast" has the wrong type (expected a number [1/s], got a string)' in err
 
 
 def test_missing_airframe_and_relative_airframe_paths(write, tmp_path, monkeypatch):
@@ -369,17 +371,26 @@ def test_overrides_apply_and_are_validated(write):
     assert len(errs) == 3
 
 
-def test_apply_overrides_copies_and_reaches_pass_through_tables():
-    data = {"scenario": {"airframe": "x.toml"}, "params": {"A": 1.0}}
-    out = apply_overrides(data, {"params.B": "2", "sensors.imu.noise": 0.3, "scenario.name": "42"})
+def test_apply_overrides_copies_and_reaches_the_tables_with_rows():
+    data = {"scenario": {"airframe": "x.toml"}, "params": {"MPC_XY_P": 1.0}}
+    out = apply_overrides(data, {"params.MPC_Z_P": "2", "sensors.baro_noise_pa": 0.3, "scenario.name": "42"})
     assert out == {
         "scenario": {"airframe": "x.toml", "name": "42"},
-        "params": {"A": 1.0, "B": 2},
-        "sensors": {"imu": {"noise": 0.3}},
+        "params": {"MPC_XY_P": 1.0, "MPC_Z_P": 2},
+        "sensors": {"baro_noise_pa": 0.3},
     }
-    assert data == {"scenario": {"airframe": "x.toml"}, "params": {"A": 1.0}}
-    with pytest.raises(ScenarioError, match=r'override: params.B = "x" has the wrong type'):
-        apply_overrides(data, {"params.B": "x"})
+    assert data == {"scenario": {"airframe": "x.toml"}, "params": {"MPC_XY_P": 1.0}}
+    with pytest.raises(ScenarioError, match=r'override: params.MPC_Z_P = "x" has the wrong type'):
+        apply_overrides(data, {"params.MPC_Z_P": "x"})
+    with pytest.raises(
+        ScenarioError, match=r"override: unknown field 'params.MPC_Z_PP' \(did you mean: params.MPC_Z_P"
+    ):
+        apply_overrides(data, {"params.MPC_Z_PP": 1.0})
+    with pytest.raises(
+        ScenarioError,
+        match=r"override: params.MIS_TAKEOFF_ALT = -5 is out of range \(allowed 0 <= value <= 80 m\)",
+    ):
+        apply_overrides(data, {"params.MIS_TAKEOFF_ALT": "-5"})
     with pytest.raises(ScenarioError, match="wrong type"):
         apply_overrides(data, {"seed": "abc"})
 
@@ -409,10 +420,11 @@ def test_to_dict_round_trips_through_toml(write, tmp_path):
         [[input.schedule]]
         t_s = 0.000001
         throttle = [0.6, 0.6, 0.6, 0.6]
-        [sensors.gps]
-        enabled = false
+        [sensors]
+        gps_rate_hz = 5
         [autopilot]
-        kind = "cascade"
+        takeoff_s = 1
+        mission = [[1.0, 2.0, 3.0]]
         [params]
         MC_ROLL_P = 6.5
         [log]
@@ -435,9 +447,9 @@ def test_to_dict_round_trips_through_toml(write, tmp_path):
 
 
 def test_to_dict_does_not_alias_the_scenario(write):
-    s = load_scenario(write("[sensors.imu]\nnoise = 1.0\n"))
-    s.to_dict()["sensors"]["imu"]["noise"] = 5.0
-    assert s.sensors == {"imu": {"noise": 1.0}}
+    s = load_scenario(write("[autopilot]\nmission = [[1.0, 2.0, 3.0]]\n"))
+    s.to_dict()["autopilot"]["mission"][0][0] = 5.0
+    assert s.autopilot == {"mission": [[1.0, 2.0, 3.0]]}
 
 
 def test_schema_matches_the_dataclasses():

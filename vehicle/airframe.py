@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from common.schema import not_text
 from vehicle.layout import BATTERY_MODELS, MOTOR_MODELS, N_ROTORS
 
 
@@ -212,6 +213,77 @@ def _check_number(errors: list[str], where: str, v: Any, lo: float, hi: float, u
     return True
 
 
+_ROTOR_REACH_M = 5.0  # [m] a rotor further than this from the reference point is a typo
+_LOAD_POWER_MAX_W = 10_000.0  # [W] an avionics load above this is not an avionics load
+_LOAD_R_MAX_OHM = 1e9  # [ohm]
+
+
+def _inertia_tensor(v: np.ndarray) -> np.ndarray:
+    """3 principal moments or a full 3x3 tensor [kg m^2] (size checked by _physics_problems)."""
+    return np.diag(v) if v.size == 3 else v.reshape(3, 3)
+
+
+def _physics_problems(values: dict[str, Any], rotors: list[Rotor]) -> list[str]:
+    """What no real vehicle can be, among fields that are each in range: a cut-off voltage at or
+    above the full cell, an OCV table that is not monotonic, an inertia tensor that is not one,
+    rotors at one place (propeller discs that overlap)."""
+    out: list[str] = []
+    v_min, v_max = values.get("battery.cell_min_voltage"), values.get("battery.cell_max_voltage")
+    if v_min is not None and v_max is not None and not v_min < v_max:
+        out.append(
+            f"battery.cell_min_voltage = {v_min:g} is out of range (allowed value < "
+            f"battery.cell_max_voltage = {v_max:g} V: the cut-off is below the full cell)"
+        )
+    soc, ocv = values.get("battery.ocv_soc"), values.get("battery.ocv_cell")
+    if soc is not None and ocv is not None:
+        if len(soc) != len(ocv) or len(soc) < 2:
+            out.append("battery.ocv_soc and battery.ocv_cell must have the same length >= 2")
+        else:
+            if np.any(np.diff(soc) <= 0.0):
+                k = int(np.argmax(np.diff(soc) <= 0.0)) + 1
+                out.append(
+                    f"battery.ocv_soc[{k}] = {soc[k]:g} is out of range (allowed value > "
+                    f"battery.ocv_soc[{k - 1}] = {soc[k - 1]:g}: strictly increasing)"
+                )
+            if np.any(np.diff(ocv) < 0.0):
+                k = int(np.argmax(np.diff(ocv) < 0.0)) + 1
+                out.append(
+                    f"battery.ocv_cell[{k}] = {ocv[k]:g} is out of range (allowed value >= "
+                    f"battery.ocv_cell[{k - 1}] = {ocv[k - 1]:g} V: the open-circuit voltage rises "
+                    "with the state of charge)"
+                )
+            if v_min is not None and not v_min < ocv[-1]:
+                out.append(
+                    f"battery.cell_min_voltage = {v_min:g} is out of range (allowed value < "
+                    f"battery.ocv_cell at full charge = {ocv[-1]:g} V)"
+                )
+    inertia = values.get("body.inertia_cm")
+    if inertia is not None:
+        if inertia.size not in (3, 9):
+            out.append("body.inertia_cm must be 3 (principal) or 9 (full tensor) numbers")
+        else:
+            j = _inertia_tensor(inertia)
+            moments = np.linalg.eigvalsh(0.5 * (j + j.T))
+            a, b, c = sorted(moments)
+            if inertia.size == 9 and not np.allclose(j, j.T, rtol=1e-9, atol=1e-12):
+                out.append("body.inertia_cm is not symmetric (an inertia tensor is)")
+            elif a <= 0.0 or a + b < c * (1.0 - 1e-9):
+                out.append(
+                    f"body.inertia_cm has principal moments {a:g}, {b:g}, {c:g} kg m^2 (allowed: "
+                    "each > 0 and each at most the sum of the other two)"
+                )
+    diameter = values.get("propeller.diameter")
+    for i in range(len(rotors)):
+        for k in range(i + 1, len(rotors)):
+            d = float(np.linalg.norm(rotors[i].position_frd_m - rotors[k].position_frd_m))
+            if diameter is not None and d < diameter:
+                out.append(
+                    f"rotors[{i}] and rotors[{k}] are {d:g} m apart (allowed >= propeller.diameter = "
+                    f"{diameter:g} m: closer, the propellers strike each other)"
+                )
+    return out
+
+
 def load_airframe(source: str | Path) -> Airframe:
     """Load an airframe by bundled name (``"iris"``, ``"paper"``) or path; raises :class:`AirframeError`."""
     path = Path(source)
@@ -219,13 +291,27 @@ def load_airframe(source: str | Path) -> Airframe:
         path = bundled_airframe_path(str(source))
     label = path.name
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
         raise AirframeError(f"{label}: no such airframe file ({path})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise AirframeError(f"{label}: not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise AirframeError(f"{label}: {not_text(exc)}") from None
+    except OSError as exc:
+        raise AirframeError(f"{label}: cannot read: {exc.strerror or exc}") from None
 
     errors: list[str] = []
+    for section in {f[0] for f in _FIELDS} | {"airframe"}:
+        if not isinstance(data.get(section, {}), dict):
+            errors.append(f"{label}: {section} = {data[section]!r} must be a table [{section}]")
+            data[section] = {}
+    for array in ("rotors", "loads"):
+        raw = data.get(array, [])
+        if not isinstance(raw, list) or not all(isinstance(x, dict) for x in raw):
+            errors.append(f"{label}: {array} must be an array of tables [[{array}]]")
+            data[array] = []
+
     values: dict[str, Any] = {}
     sources: dict[str, str] = {}
     for section, key, unit, kind, lo, hi, required in _FIELDS:
@@ -254,10 +340,10 @@ def load_airframe(source: str | Path) -> Airframe:
             values[f"{section}.{key}"] = float(v)
 
     motor_model = data.get("motor", {}).get("model", "dc")
-    if motor_model not in MOTOR_MODELS:
+    if not isinstance(motor_model, str) or motor_model not in MOTOR_MODELS:
         errors.append(f"{label}: motor.model = {motor_model!r} is not one of {sorted(MOTOR_MODELS)}")
     battery_model = data.get("battery", {}).get("model", "thevenin")
-    if battery_model not in BATTERY_MODELS:
+    if not isinstance(battery_model, str) or battery_model not in BATTERY_MODELS:
         errors.append(f"{label}: battery.model = {battery_model!r} is not one of {sorted(BATTERY_MODELS)}")
     if "motor.kv" in values and "motor.ke" in values:
         errors.append(f"{label}: motor gives both kv and ke; give one")
@@ -276,35 +362,31 @@ def load_airframe(source: str | Path) -> Airframe:
             errors.append(f'{where}.spin = {spin!r} must be "ccw" or "cw"')
         if pos is not None and (not isinstance(pos, list) or len(pos) != 3):
             errors.append(f"{where}.position_frd must be 3 numbers")
-        elif pos is not None and spin in ("ccw", "cw"):
-            rotors.append(Rotor(np.array(pos, dtype=float), 1 if spin == "ccw" else -1))
+        elif pos is not None and all(
+            _check_number(errors, f"{where}.position_frd[{k}]", x, -_ROTOR_REACH_M, _ROTOR_REACH_M, "m")
+            for k, x in enumerate(pos)
+        ):
+            if spin in ("ccw", "cw"):
+                rotors.append(Rotor(np.array(pos, dtype=float), 1 if spin == "ccw" else -1))
 
     loads: list[Load] = []
     for i, ld in enumerate(data.get("loads", [])):
         where = f"{label}: loads[{i}]"
-        power = _quantity(errors, f"{where}.power", ld["power"], "W") if "power" in ld else 0.0
-        res = _quantity(errors, f"{where}.resistance", ld["resistance"], "ohm") if "resistance" in ld else 0.0
+        amounts = {}
+        for key, unit, hi in (("power", "W", _LOAD_POWER_MAX_W), ("resistance", "ohm", _LOAD_R_MAX_OHM)):
+            v = _quantity(errors, f"{where}.{key}", ld[key], unit) if key in ld else 0.0
+            ok = v is not None and _check_number(errors, f"{where}.{key}", v, 0.0, hi, unit)
+            amounts[key] = float(v) if ok else 0.0
         if "power" not in ld and "resistance" not in ld:
             errors.append(f"{where}: give power (W) or resistance (ohm)")
-        loads.append(Load(str(ld.get("name", f"load{i}")), float(power or 0.0), float(res or 0.0)))
+        loads.append(Load(str(ld.get("name", f"load{i}")), amounts["power"], amounts["resistance"]))
 
-    ocv_soc = values.get("battery.ocv_soc")
-    ocv_cell = values.get("battery.ocv_cell")
-    if ocv_soc is not None and ocv_cell is not None:
-        if len(ocv_soc) != len(ocv_cell) or len(ocv_soc) < 2:
-            errors.append(f"{label}: battery.ocv_soc and battery.ocv_cell must have the same length >= 2")
-        elif np.any(np.diff(ocv_soc) <= 0.0):
-            errors.append(f"{label}: battery.ocv_soc must be strictly increasing")
+    errors.extend(f"{label}: {problem}" for problem in _physics_problems(values, rotors))
+
     if errors:
         raise AirframeError("\n".join(errors))
 
-    inertia = values["body.inertia_cm"]
-    if inertia.size == 3:
-        inertia = np.diag(inertia)
-    elif inertia.size == 9:
-        inertia = inertia.reshape(3, 3)
-    else:
-        raise AirframeError(f"{label}: body.inertia_cm must be 3 (principal) or 9 (full tensor) numbers")
+    inertia = _inertia_tensor(values["body.inertia_cm"])
 
     ns = values["battery.cells_series"]
     npar = values["battery.cells_parallel"]
@@ -326,8 +408,8 @@ def load_airframe(source: str | Path) -> Airframe:
         c1_f=values["battery.cell_c1"] / scale_r,
         r2_ohm=values["battery.cell_r2"] * scale_r,
         c2_f=values["battery.cell_c2"] / scale_r,
-        ocv_soc=ocv_soc,
-        ocv_cell_v=ocv_cell,
+        ocv_soc=values["battery.ocv_soc"],
+        ocv_cell_v=values["battery.ocv_cell"],
     )
     meta = data.get("airframe", {})
     return Airframe(

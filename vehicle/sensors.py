@@ -21,6 +21,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from common.schema import FieldSpec, Range, check_value
 from powertrain.jit import njit
 from vehicle.layout import (
     A_ACC,
@@ -148,22 +149,11 @@ class SensorParams:
     battery_current_noise_a: float = 0.05  # [A] pack current noise std dev
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.type == "int":
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise ValueError(f"SensorParams.{f.name} must be an int, got {value!r}")
-            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"SensorParams.{f.name} must be a finite number, got {value!r}")
-            if f.name.endswith("_rate_hz"):
-                if not 0 < value <= _MAX_RATE_HZ:
-                    raise ValueError(f"SensorParams.{f.name} must be in 1..{_MAX_RATE_HZ} Hz, got {value}")
-            elif value < 0:
-                raise ValueError(f"SensorParams.{f.name} must be >= 0, got {value}")
-        if self.gps_fix_type > 8:
-            raise ValueError(f"SensorParams.gps_fix_type must be 0..8, got {self.gps_fix_type}")
-        if self.gps_satellites > 255:
-            raise ValueError(f"SensorParams.gps_satellites must be 0..255, got {self.gps_satellites}")
+        errors: list[str] = []
+        for row in sensor_rows():
+            check_value(row, getattr(self, row.path), f"sensors.{row.path}", errors.append)
+        if errors:
+            raise ValueError("; ".join(errors))
 
     @classmethod
     def from_dict(cls, d: dict) -> SensorParams:
@@ -173,6 +163,38 @@ class SensorParams:
             if key not in known:
                 raise ValueError(f"unknown sensor parameter {key!r} (known: {', '.join(sorted(known))})")
         return cls(**d)
+
+
+# unit of a SensorParams field from its name's suffix (longest first)
+_UNIT_SUFFIXES = (
+    ("_rate_hz", "Hz"),
+    ("_m_s2", "m/s^2"),
+    ("_rad_s", "rad/s"),
+    ("_m_s", "m/s"),
+    ("_gauss", "gauss"),
+    ("_pa", "Pa"),
+    ("_m", "m"),
+    ("_v", "V"),
+    ("_a", "A"),
+)
+_COUNT_LIMITS = {"gps_fix_type": 8, "gps_satellites": 255}  # GPS_FIX_TYPE 0..8, a uint8 count
+
+
+def sensor_rows() -> tuple[FieldSpec, ...]:
+    """The validation rows (``common.schema``) of every :class:`SensorParams` field: rates
+    1..1000000 Hz (a period of at least 1 µs), counts in their wire range, levels >= 0; the
+    scenario's ``[sensors]`` table is checked against them at load."""
+    rows = []
+    for f in fields(SensorParams):
+        unit = next((u for suffix, u in _UNIT_SUFFIXES if f.name.endswith(suffix)), "")
+        if f.name.endswith("_rate_hz"):
+            rng, kind = Range(1, _MAX_RATE_HZ), "int"
+        elif f.name in _COUNT_LIMITS:
+            rng, kind = Range(0, _COUNT_LIMITS[f.name]), "int"
+        else:
+            rng, kind = Range(0.0), "float"
+        rows.append(FieldSpec(f.name, kind, None, rng, unit=unit, description=f"sensor {f.name}"))
+    return tuple(rows)
 
 
 @dataclass(slots=True)

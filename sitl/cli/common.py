@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from sitl.scenario import ScenarioError
+from sitl.scenario import ScenarioError, airframe_argument
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -80,7 +80,7 @@ def scenario_overrides(args: argparse.Namespace) -> dict[str, object]:
     ``--set`` first, then ``--airframe`` / ``--payload-kg`` (which win), seed and duration last."""
     overrides: dict[str, object] = dict(parse_set(getattr(args, "set", None)))
     if getattr(args, "airframe", None):
-        overrides["scenario.airframe"] = args.airframe
+        overrides["scenario.airframe"] = airframe_argument(args.airframe)  # a path: from the cwd
     if getattr(args, "payload_kg", None) is not None:
         overrides["payload.mass_kg"] = args.payload_kg
     if getattr(args, "seed", None) is not None:
