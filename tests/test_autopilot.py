@@ -259,7 +259,10 @@ def test_out_of_range_parameters_are_refused():
     assert store.get("MPC_XY_CRUISE") == 5.0  # unchanged
     assert store.set("MIS_TAKEOFF_ALT", 10) == 10.0 and isinstance(store.get("MIS_TAKEOFF_ALT"), float)
     assert store.definition("BAT_N_CELLS").type == 6 and store.definition("MIS_TAKEOFF_ALT").type == 9
-    with pytest.raises(ScenarioError, match="params: parameter BAT_LOW_THR = 2 refused"):
+    # a scenario's [params] are refused when it loads, with the same range
+    with pytest.raises(
+        ScenarioError, match=r"params.BAT_LOW_THR = 2.0 is out of range \(allowed 0.05 <= value <= 0.5 norm"
+    ):
         Flight(params={"BAT_LOW_THR": 2.0})
 
 
