@@ -142,6 +142,24 @@ CONVERTER_SWITCHED = 2
 N_MECH = 17
 # powers integrated alongside it: friction (4) and aerodynamic shaft work (4)
 N_MECH_POWER = 2 * N_ROTORS
+# work buffer of one physics step: torques and thrust speeds (8), RK4 start, stages and trial
+# state (6 x 17), stage powers (4 x 8)
+SCRATCH_SIZE = 8 + 6 * N_MECH + 4 * N_MECH_POWER
+
+
+@njit
+def _minv_row(
+    p: np.ndarray, base: int, r0: float, r1: float, r2: float, r3: float, r4: float, r5: float
+) -> float:
+    """One row of the inverse 6x6 mass matrix (at ``p[base:base + 6]``) times the right-hand side."""
+    return (
+        p[base] * r0
+        + p[base + 1] * r1
+        + p[base + 2] * r2
+        + p[base + 3] * r3
+        + p[base + 4] * r4
+        + p[base + 5] * r5
+    )
 
 
 @njit
@@ -245,18 +263,13 @@ def mechanical_derivative(
     rhs3 = mx - (wy * iwz - wz * iwy)
     rhs4 = my - (wz * iwx - wx * iwz)
     rhs5 = mz - (wx * iwy - wy * iwx)
-    acc = np.empty(6)
-    for r in range(6):
-        base = P_MINV + 6 * r
-        acc[r] = (
-            p[base] * rhs0
-            + p[base + 1] * rhs1
-            + p[base + 2] * rhs2
-            + p[base + 3] * rhs3
-            + p[base + 4] * rhs4
-            + p[base + 5] * rhs5
-        )
-    abx, aby, abz = acc[0], acc[1], acc[2]
+    # the six rows of Minv one by one: no array allocated per call (this runs 4x per step)
+    abx = _minv_row(p, P_MINV, rhs0, rhs1, rhs2, rhs3, rhs4, rhs5)
+    aby = _minv_row(p, P_MINV + 6, rhs0, rhs1, rhs2, rhs3, rhs4, rhs5)
+    abz = _minv_row(p, P_MINV + 12, rhs0, rhs1, rhs2, rhs3, rhs4, rhs5)
+    alx = _minv_row(p, P_MINV + 18, rhs0, rhs1, rhs2, rhs3, rhs4, rhs5)
+    aly = _minv_row(p, P_MINV + 24, rhs0, rhs1, rhs2, rhs3, rhs4, rhs5)
+    alz = _minv_row(p, P_MINV + 30, rhs0, rhs1, rhs2, rhs3, rhs4, rhs5)
     dy[0] = y[3]
     dy[1] = y[4]
     dy[2] = y[5]
@@ -267,9 +280,9 @@ def mechanical_derivative(
     dy[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
     dy[8] = 0.5 * (qw * wy + qz * wx - qx * wz)
     dy[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
-    dy[10] = acc[3]
-    dy[11] = acc[4]
-    dy[12] = acc[5]
+    dy[10] = alx
+    dy[11] = aly
+    dy[12] = alz
 
 
 @njit
@@ -523,22 +536,27 @@ def physics_step(
     scratch: np.ndarray,
 ) -> None:
     """Advance the coupled system by one physics step ``dt`` [s] starting at time ``t_s`` [s]."""
+    # every buffer is a view into ``scratch`` (see SCRATCH_SIZE): nothing is allocated per step
     motor_torque = scratch[0:4]
     thrust_speed = scratch[4:8]
     _electrical_step(x, aux, p, rot, ocv_soc, ocv_v, t_s, dt, motor_torque, thrust_speed)
     use_thrust_speed = int(p[P_MOTOR_MODEL]) == MOTOR_DC_LOCKED
 
     # RK4 on the mechanical sub-state, with friction and aero power integrated alongside
-    y0 = x[0:N_MECH].copy()
-    k1 = np.empty(N_MECH)
-    k2 = np.empty(N_MECH)
-    k3 = np.empty(N_MECH)
-    k4 = np.empty(N_MECH)
-    p1 = np.empty(N_MECH_POWER)
-    p2 = np.empty(N_MECH_POWER)
-    p3 = np.empty(N_MECH_POWER)
-    p4 = np.empty(N_MECH_POWER)
-    yt = np.empty(N_MECH)
+    o = 8
+    y0 = scratch[o : o + N_MECH]
+    k1 = scratch[o + N_MECH : o + 2 * N_MECH]
+    k2 = scratch[o + 2 * N_MECH : o + 3 * N_MECH]
+    k3 = scratch[o + 3 * N_MECH : o + 4 * N_MECH]
+    k4 = scratch[o + 4 * N_MECH : o + 5 * N_MECH]
+    yt = scratch[o + 5 * N_MECH : o + 6 * N_MECH]
+    o += 6 * N_MECH
+    p1 = scratch[o : o + N_MECH_POWER]
+    p2 = scratch[o + N_MECH_POWER : o + 2 * N_MECH_POWER]
+    p3 = scratch[o + 2 * N_MECH_POWER : o + 3 * N_MECH_POWER]
+    p4 = scratch[o + 3 * N_MECH_POWER : o + 4 * N_MECH_POWER]
+    for j in range(N_MECH):
+        y0[j] = x[j]
     mechanical_derivative(y0, p, rot, motor_torque, thrust_speed, use_thrust_speed, k1, p1)
     for j in range(N_MECH):
         yt[j] = y0[j] + 0.5 * dt * k1[j]
@@ -589,10 +607,40 @@ def step_many(
     n: int,
 ) -> int:
     """Advance ``n`` physics steps of ``dt_us`` [µs] from integer time ``t_us``; returns the end time [µs]."""
-    scratch = np.zeros(8)
+    scratch = np.zeros(SCRATCH_SIZE)
     dt = dt_us * 1e-6
     t = t_us
     for _ in range(n):
         physics_step(x, aux, p, rot, ocv_soc, ocv_v, t * 1e-6, dt, scratch)
         t += dt_us
     return t
+
+
+@njit
+def step_batch(
+    x: np.ndarray,
+    aux: np.ndarray,
+    p: np.ndarray,
+    rot: np.ndarray,
+    ocv_soc: np.ndarray,
+    ocv_v: np.ndarray,
+    t_us: int,
+    dt_us: int,
+    n: int,
+) -> int:
+    """Advance ``m`` vehicles ``n`` physics steps each in one compiled call; returns the end time [µs].
+
+    Row ``i`` of ``x`` (m, STATE_SIZE), ``aux`` (m, AUX_SIZE), ``p`` (m, PARAM_SIZE), ``rot``
+    (m, 4, ROTOR_SIZE), ``ocv_soc`` and ``ocv_v`` (m, table length) is one vehicle, stepped exactly
+    as :func:`step_many` steps it (same arithmetic, same result bit for bit). Vehicle by vehicle:
+    each one's arrays stay in cache for its ``n`` steps.
+    """
+    scratch = np.zeros(SCRATCH_SIZE)
+    dt = dt_us * 1e-6
+    for i in range(x.shape[0]):
+        xi, ai, pi, ri, si, vi = x[i], aux[i], p[i], rot[i], ocv_soc[i], ocv_v[i]
+        t = t_us
+        for _ in range(n):
+            physics_step(xi, ai, pi, ri, si, vi, t * 1e-6, dt, scratch)
+            t += dt_us
+    return t_us + n * dt_us
