@@ -128,7 +128,7 @@ def _mech(y, dy, torque, k):
 
 @njit(cache=True)
 def limit_run(s, k, ocv_soc, ocv_cell, n, dt):
-    """Fly ``n`` steps of ``dt`` [s] from state ``s`` (24) with constants ``k``; returns the min bus voltage."""
+    """Fly ``n`` steps of ``dt`` [s] from state ``s`` (24 states) with constants ``k``; the min bus [V]."""
     k1 = np.empty(N_MECH)
     k2 = np.empty(N_MECH)
     k3 = np.empty(N_MECH)
@@ -222,9 +222,8 @@ def limit_setup() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float
     for i in range(4):
         k[16 + 3 * i : 19 + 3 * i] = rot[i, R_POS], rot[i, R_POS + 1], rot[i, R_SPIN]
     k[28:32] = p[P_MOTOR_R], p[P_MOTOR_L], p[P_MOTOR_KE], p[P_ESC_ETA]
-    k[32:40] = (
-        p[P_BAT_NS], p[P_BAT_CAP], p[P_BAT_SOC0], p[P_BAT_R0], p[P_BAT_R1], p[P_BAT_C1], p[P_BAT_R2], p[P_BAT_C2]
-    )  # fmt: skip
+    k[32:36] = p[P_BAT_NS], p[P_BAT_CAP], p[P_BAT_SOC0], p[P_BAT_R0]
+    k[36:40] = p[P_BAT_R1], p[P_BAT_C1], p[P_BAT_R2], p[P_BAT_C2]
     k[40] = p[P_LOAD_P] / p[P_CONV_ETA]
     k[41] = hp.motor_voltage_v
     s = np.zeros(N_STATES)

@@ -34,7 +34,7 @@ from sitl.scenario import ScenarioError
 from vehicle.airframe import AirframeError
 
 # the subcommands, in the order `sitl --help` lists them: module sitl.cli.<name> has register(sub)
-COMMANDS = ("run", "fly", "plot", "view", "endurance", "scenarios", "study", "fmu")
+COMMANDS = ("run", "fly", "plot", "view", "endurance", "sweep", "scenarios", "study", "fmu")
 
 __all__ = [
     "COMMANDS",
