@@ -1,5 +1,6 @@
 """Import layering of ARCHITECTURE.md, checked on the source with ``ast`` (nothing is imported).
 
+* ``common/`` (the shared mechanisms) imports nothing of the project;
 * ``vehicle/`` and ``powertrain/`` (the physics) import nothing from ``sitl`` or ``bridges``;
 * ``sitl/autopilot/`` (when it exists) imports neither ``vehicle`` nor ``powertrain``: it sees the
   vehicle only through the message records of ``sitl/messages.py``.
@@ -7,7 +8,7 @@
 Every ``import``/``from ... import`` anywhere in a file counts (also inside functions and
 ``TYPE_CHECKING`` blocks), and so do ``importlib.import_module("...")``/``__import__("...")`` with a
 literal name. Relative imports stay inside their own top-level package, so they cannot break the
-rule and are skipped.
+rule and are skipped. Import cycles: ``test_layering_cycles.py``.
 """
 
 from __future__ import annotations
@@ -50,6 +51,10 @@ def _violations(package: str, forbidden: tuple[str, ...]) -> list[str]:
 @pytest.mark.parametrize("package", ["vehicle", "powertrain"])
 def test_physics_imports_no_sitl_or_bridges(package):
     assert _violations(package, ("sitl", "bridges")) == []
+
+
+def test_common_imports_nothing_of_the_project():
+    assert _violations("common", ("sitl", "bridges", "vehicle", "powertrain")) == []
 
 
 def test_autopilot_imports_no_physics():
