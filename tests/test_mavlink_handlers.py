@@ -235,13 +235,17 @@ def test_set_mode_message_from_qgc_has_no_ack(h):
     assert len(h.ap.called("set_mode")) == 1 and of_type(out, "STATUSTEXT")
 
 
-def test_unknown_command_unsupported_and_failing_handler_failed(h):
+def test_unknown_command_unsupported_and_failing_handler_failed(h, caplog):
     ack, _ = h.command(31999)
     assert ack.result == UNSUPPORTED
     h.ap.results["land"] = RuntimeError("boom")
     ack, out = h.command(mavlink2.MAV_CMD_NAV_LAND, 0, 0, 0, NAN)
-    assert ack.result == FAILED and "boom" in of_type(out, "STATUSTEXT")[0].text
-    assert h.ep.stats.handler_errors == 1
+    text = of_type(out, "STATUSTEXT")[0].text
+    assert ack.result == FAILED and "boom" not in text and "internal error" in text  # words for people
+    assert h.ep.stats.handler_errors == 1 and h.ep.stats.faults == {"command 21": 1}
+    assert "boom" in caplog.text and "command=21" in caplog.text  # the log names the cause, once
+    h.command(mavlink2.MAV_CMD_NAV_LAND, 0, 0, 0, NAN)
+    assert h.ep.stats.faults == {"command 21": 2} and caplog.text.count("RuntimeError: boom (") == 1
 
 
 def test_request_message_autopilot_version_after_the_ack(h):
@@ -322,7 +326,11 @@ def test_command_long_lat_lon_zero_means_not_given():
 
 # --- parameters ------------------------------------------------------------------------------
 def test_param_request_list_count_index_and_bytewise_ints(h):
-    out = of_type(h.handle(mavlink2.MAVLink_param_request_list_message(1, 1)), "PARAM_VALUE")
+    h.handle(mavlink2.MAVLink_param_request_list_message(1, 1))
+    for _ in range(10):
+        h.ep._send_param_lists()  # paced: PARAM_LIST_PER_TICK per tick, to the requester
+    out = of_type(h.sent(), "PARAM_VALUE")
+    assert all(peer == h.origin.peer for peer, _ in h.link.datagrams)
     n = len(h.ap.params.names())
     assert len(out) == n and {p.param_count for p in out} == {n}
     assert sorted(p.param_index for p in out) == list(range(n))

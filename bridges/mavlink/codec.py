@@ -339,15 +339,21 @@ def command_ack(command: int, result: int, target_system: int, target_component:
     return mavlink2.MAVLink_command_ack_message(command, result, 0, 0, target_system, target_component)
 
 
+def param_id_bytes(name: str) -> bytes:
+    """A param_id for the wire: ASCII (anything else as '?'), at most 16 bytes."""
+    return name.encode("ascii", errors="replace")[:PARAM_ID_LEN]
+
+
 def param_value(name: str, value: float, param_type: int, count: int, index: int) -> Any:
     return mavlink2.MAVLink_param_value_message(
-        name.encode("ascii"), param_to_wire(value, param_type), param_type, count, index
+        param_id_bytes(name), param_to_wire(value, param_type), param_type, count, index
     )
 
 
 def param_error(target_system: int, target_component: int, name: str, index: int, error: int) -> Any:
+    """PARAM_ERROR (the index clamped to int16: a request may carry any)."""
     return mavlink2.MAVLink_param_error_message(
-        target_system, target_component, name.encode("ascii"), index, error
+        target_system, target_component, param_id_bytes(name), max(-32768, min(32767, index)), error
     )
 
 

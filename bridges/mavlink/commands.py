@@ -5,6 +5,14 @@ means "not given", lat/lon in degrees, altitude in metres AMSL) and returns ``(M
 The endpoint sends the COMMAND_ACK (from its own ids, ``target_*`` = the sender) and, when the
 result is not ACCEPTED and a reason is given, a STATUSTEXT with it. Commands not in the table are
 answered UNSUPPORTED.
+
+Checked before a handler runs (:func:`check_params`): no parameter is infinite (NaN is MAVLink's
+"not given"; an infinity is nobody's), a latitude/longitude is either both given or neither. Each
+handler then checks what it flies to with ``ctx.check_target`` (bridges/mavlink/limits.py: on
+Earth, inside the geofence, within a multicopter's reach) and refuses with MAV_RESULT_DENIED and
+the reason in words, as PX4's Commander/Navigator do (e.g. Navigator ``VEHICLE_CMD_DO_REPOSITION``
+only takes finite lat/lon and checks the geofence; Commander ``VEHICLE_CMD_DO_SET_HOME`` sets a
+home only from finite lat/lon/alt, else DENIED).
 """
 
 from __future__ import annotations
@@ -15,6 +23,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
+
+from bridges.mavlink import limits
 
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 FORCE_MAGIC = (21196.0, 2989.0)  # MAVSDK/PX4 force arm/disarm; MAVProxy "arm throttle force"
@@ -41,6 +51,23 @@ class Command:
 
 def _nan(v: float) -> bool:
     return not math.isfinite(v)
+
+
+def check_params(c: Command) -> str:
+    """Why the command's parameters are refused before any handler ("" when they are not)."""
+    names = ("param1", "param2", "param3", "param4", "latitude", "longitude", "altitude")
+    for name, v in zip(names, (c.p1, c.p2, c.p3, c.p4, c.lat_deg, c.lon_deg, c.raw_z), strict=True):
+        if math.isinf(v):
+            return f"command {c.command}: {name} {v} refused, not a number"
+    if math.isnan(c.lat_deg) != math.isnan(c.lon_deg):
+        return f"command {c.command}: latitude and longitude must be given together"
+    return ""
+
+
+def _int(v: float, lo: int, hi: int, what: str) -> tuple[int | None, str]:
+    """An integer parameter: (value, "") or (None, why)."""
+    n, why = limits.check_int_param(v, lo, hi, what)
+    return n, why or ""
 
 
 def from_command_long(msg: Any) -> Command:
@@ -95,6 +122,10 @@ def nav_takeoff(ctx: Any, c: Command) -> Result:
             alt = c.raw_z - home_alt if math.isfinite(home_alt) and c.raw_z > home_alt else c.raw_z
         if alt <= 0.0:
             return DENIED, f"takeoff altitude {alt:.1f} m above home refused: must be > 0"
+        home_alt = ctx.home_alt_m()
+        why = ctx.check_target(None, None, alt + home_alt, "takeoff") if math.isfinite(home_alt) else None
+        if why:
+            return DENIED, why
     return _res(ctx.ap.takeoff(alt))
 
 
@@ -109,13 +140,26 @@ def nav_return_to_launch(ctx: Any, c: Command) -> Result:
 def do_set_mode(ctx: Any, c: Command) -> Result:
     if _nan(c.p1) or _nan(c.p2):
         return DENIED, "set mode: param1 (base mode) and param2 (main mode) are required"
-    if not int(c.p1) & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+    base, why = _int(c.p1, 0, 255, "set mode: base mode")
+    main, why2 = _int(c.p2, 0, 255, "set mode: main mode")
+    sub, why3 = (0, "") if _nan(c.p3) else _int(c.p3, 0, 255, "set mode: sub mode")
+    if base is None or main is None or sub is None:
+        return DENIED, why or why2 or why3
+    if not base & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return UNSUPPORTED, "set mode: only PX4 custom modes (base mode bit 1) are supported"
-    sub = 0 if _nan(c.p3) else int(c.p3)
-    return _res(ctx.ap.set_mode(int(c.p2), sub))
+    return _res(ctx.ap.set_mode(main, sub))
 
 
 def do_reposition(ctx: Any, c: Command) -> Result:
+    """PX4 Navigator (v1.16 ``navigator_main.cpp`` VEHICLE_CMD_DO_REPOSITION): lat/lon used only
+    when finite, the target checked against the geofence; here also against the vehicle's reach."""
+    given_xy = not math.isnan(c.lat_deg)
+    why = ctx.check_target(
+        c.lat_deg if given_xy else None, c.lon_deg if given_xy else None,
+        c.alt_m if math.isfinite(c.alt_m) else None, "reposition",
+    )  # fmt: skip
+    if why:
+        return DENIED, why
     if math.isfinite(c.p1) and c.p1 > 0.0:
         r = _res(ctx.ap.change_speed(c.p1))
         if r[0] != ACCEPTED:
@@ -142,23 +186,44 @@ def do_orbit(ctx: Any, c: Command) -> Result:
     alt = c.raw_z
     if math.isnan(c.lat_deg) and alt == 0.0:
         alt = math.nan
+    given_xy = not math.isnan(c.lat_deg)
+    why = ctx.check_target(
+        c.lat_deg if given_xy else None, c.lon_deg if given_xy else None,
+        alt if math.isfinite(alt) else None, "orbit centre",
+    )  # fmt: skip
+    if why:
+        return DENIED, why
+    if not math.isnan(c.p3):
+        yb, why = _int(c.p3, 0, 255, "orbit: yaw behaviour")
+        if yb is None:
+            return DENIED, why
     return _res(ctx.ap.orbit(c.p1, c.p2, c.lat_deg, c.lon_deg, alt, yaw_behaviour=c.p3))
 
 
 def mission_start(ctx: Any, c: Command) -> Result:
-    first = int(c.p1) if math.isfinite(c.p1) and c.p1 >= 0 else 0
+    first = 0
+    if math.isfinite(c.p1) and c.p1 >= 0:
+        first, why = _int(c.p1, 0, 65535, "mission start: first item")
+        if first is None:
+            return DENIED, why
     return _res(ctx.ap.start_mission(first))
 
 
 def do_set_mission_current(ctx: Any, c: Command) -> Result:
     if _nan(c.p1) or c.p1 < 0:
         return DENIED, "set mission current: param1 must be a sequence number"
-    r = _res(ctx.ap.set_mission_current(int(c.p1)))
+    seq, why = _int(c.p1, 0, 65535, "set mission current: sequence number")
+    if seq is None:
+        return DENIED, why
+    r = _res(ctx.ap.set_mission_current(seq))
     ctx.send_now("MISSION_CURRENT")
     return r
 
 
 def do_set_home(ctx: Any, c: Command) -> Result:
+    """PX4 Commander (v1.16 ``Commander::handle_command`` VEHICLE_CMD_DO_SET_HOME): param1 = 1 the
+    current position, else param5..7, which must all be finite (else DENIED); checked here against
+    the limits too: RTL flies to whatever is set (DO_SET_HOME at 200 deg once made RTL climb away)."""
     if c.p1 == 1.0:
         e = ctx.estimate()
         lat, lon, alt = e.lat_deg, e.lon_deg, e.alt_amsl_m
@@ -166,6 +231,9 @@ def do_set_home(ctx: Any, c: Command) -> Result:
         lat, lon, alt = c.lat_deg, c.lon_deg, c.alt_m
     if _nan(lat) or _nan(lon) or _nan(alt):
         return DENIED, "set home: no position given and no position estimate"
+    why = ctx.check_target(lat, lon, alt, "home")
+    if why:
+        return DENIED, why
     r = _res(ctx.ap.set_home(lat, lon, alt))
     if r[0] == ACCEPTED:
         ctx.send_after_ack("HOME_POSITION")
@@ -179,10 +247,16 @@ def get_home_position(ctx: Any, c: Command) -> Result:
     return ACCEPTED, ""
 
 
+MSG_ID_MAX = 2**24 - 1  # MAVLink 2 message ids are 24 bit
+
+
 def request_message(ctx: Any, c: Command) -> Result:
     if _nan(c.p1):
         return DENIED, ""
-    return ctx.request_message(int(c.p1))
+    msg_id, why = _int(c.p1, 0, MSG_ID_MAX, "request message: id")
+    if msg_id is None:
+        return DENIED, why
+    return ctx.request_message(msg_id)
 
 
 def request_autopilot_capabilities(ctx: Any, c: Command) -> Result:
@@ -192,20 +266,30 @@ def request_autopilot_capabilities(ctx: Any, c: Command) -> Result:
 def set_message_interval(ctx: Any, c: Command) -> Result:
     if _nan(c.p1) or _nan(c.p2):
         return DENIED, ""
-    return ctx.set_message_interval(int(c.p1), c.p2)
+    msg_id, why = _int(c.p1, 0, MSG_ID_MAX, "set message interval: id")
+    if msg_id is None:
+        return DENIED, why
+    if c.p2 > 1e9:  # [us] beyond 1000 s is not a stream rate (common.xml: -1 off, 0 default)
+        return DENIED, f"set message interval: {c.p2:g} us refused, at most 1e9 us (or -1 off, 0 default)"
+    return ctx.set_message_interval(msg_id, c.p2)
 
 
 def get_message_interval(ctx: Any, c: Command) -> Result:
     if _nan(c.p1):
         return DENIED, ""
-    return ctx.get_message_interval(int(c.p1))
+    msg_id, why = _int(c.p1, 0, 65535, "get message interval: id")  # MESSAGE_INTERVAL.message_id is uint16
+    if msg_id is None:
+        return DENIED, why
+    return ctx.get_message_interval(msg_id)
 
 
 def inject_failure(ctx: Any, c: Command) -> Result:
     """p1 FAILURE_UNIT, p2 FAILURE_TYPE, p3 instance (0 = all). Motor OFF/OK, battery OFF (empty)/OK."""
-    unit = int(c.p1) if math.isfinite(c.p1) else -1
-    ftype = int(c.p2) if math.isfinite(c.p2) else -1
-    instance = int(c.p3) if math.isfinite(c.p3) else 0
+    unit, why1 = _int(c.p1, 0, 255, "inject failure: unit") if math.isfinite(c.p1) else (-1, "")
+    ftype, why2 = _int(c.p2, 0, 255, "inject failure: type") if math.isfinite(c.p2) else (-1, "")
+    instance, why3 = _int(c.p3, 0, 255, "inject failure: instance") if math.isfinite(c.p3) else (0, "")
+    if unit is None or ftype is None or instance is None:
+        return DENIED, why1 or why2 or why3
     return ctx.inject_failure(unit, ftype, instance)
 
 

@@ -21,6 +21,7 @@ HEARTBEAT (MAVSDK's offboard start and QGC's mode display see it without waiting
 from __future__ import annotations
 
 import collections
+import logging
 import math
 import select
 import threading
@@ -30,7 +31,7 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any
 
-from bridges.mavlink import codec, commands, handlers, streams
+from bridges.mavlink import codec, commands, handlers, limits, streams
 from bridges.mavlink.links import DEFAULT_URLS, Link, make_link
 from bridges.mavlink.mission_protocol import MissionServer
 from bridges.mavlink.params import ParamServer
@@ -38,6 +39,20 @@ from bridges.mavlink.params import ParamServer
 HEARTBEAT_PERIOD_S = 1.0  # [s] wall time
 ON_TICK_RATE_HZ = 50  # [Hz] sim time: dispatch + streams (the maximum stream rate)
 MAX_MESSAGES_PER_TICK = 500
+DISPATCH_BUDGET_S = 0.002  # [s] of wall time per tick for client messages: the rest waits (flood)
+# Flood control (per peer, wall time, in the I/O thread before any parsing): a token bucket of
+# datagrams (TCP: reads) and one of bytes. MAVSDK, QGC and MAVProxy stay far below (a mission upload
+# or a parameter download is request/answer; offboard streams are 20-50 Hz).
+PEER_RATE_PER_S = 1000.0  # [datagrams/s] sustained
+PEER_BURST = 2000.0  # [datagrams]
+PEER_BYTES_PER_S = 300_000.0  # [B/s] sustained
+PEER_BYTES_BURST = 600_000.0  # [B]
+MAX_PEERS_TRACKED = 256  # parsers/budgets kept (least recently seen forgotten first)
+MAX_INBOX = 2000  # queued client messages; beyond: dropped and counted
+PARAM_LIST_PER_TICK = 25  # PARAM_VALUEs per requester per tick (50 Hz sim time: 1250/s at x1)
+MAX_PARAM_LISTS = 16  # concurrent PARAM_REQUEST_LIST downloads (a new one replaces the oldest)
+WARN_PERIOD_S = 5.0  # [s] wall: one STATUSTEXT per kind of refusal at most this often
+log = logging.getLogger("quadsitl.mavlink")
 EARTH_RADIUS_M = 6_378_137.0
 FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0 release (quadsitl)
 FAILURE_UNIT_SYSTEM_BATTERY = 100
@@ -81,10 +96,50 @@ class EndpointStats:
     rx_bad_frames: int = 0  # CRC errors, garbage between frames, unknown ids
     rx_truncated: int = 0  # UDP datagrams that ended inside a frame
     rx_ignored: int = 0  # addressed to another system/component, or our own echo
+    rx_flood_dropped: int = 0  # datagrams over a peer's budget, or the inbox full (dropped unparsed)
+    rx_unsigned_refused: int = 0  # signing on: unsigned or wrongly signed frames
     tx_messages: int = 0
     heartbeats: int = 0
-    handler_errors: int = 0
+    handler_errors: int = 0  # exceptions caught in handlers, streams, packing and the I/O loop
+    refused: int = 0  # inbound values refused at the edge (non-finite, out of range, unreachable)
     counters: dict[str, int] = field(default_factory=dict)
+    faults: dict[str, int] = field(default_factory=dict)  # handler_errors by kind
+
+
+class _Budget:
+    """A token bucket refilled at ``rate`` per second of wall time up to ``burst``."""
+
+    __slots__ = ("rate", "burst", "tokens", "t")
+
+    def __init__(self, rate: float, burst: float, now: float) -> None:
+        self.rate, self.burst, self.tokens, self.t = rate, burst, burst, now
+
+    def take(self, amount: float, now: float) -> bool:
+        self.tokens = min(self.burst, self.tokens + (now - self.t) * self.rate)
+        self.t = now
+        if self.tokens < amount:
+            return False
+        self.tokens -= amount
+        return True
+
+
+@dataclass
+class _Peer:
+    parser: Any
+    datagrams: _Budget
+    octets: _Budget
+    flooding_since: float | None = None
+
+
+def _describe(msg: Any) -> str:
+    """A message for the log: its fields (what caused an error), bounded in length."""
+    if msg is None:
+        return "no message"
+    try:
+        text = str(msg)
+    except Exception:  # noqa: BLE001
+        text = repr(type(msg))
+    return text if len(text) <= 400 else text[:400] + "..."
 
 
 def _default_estimate() -> Any:
@@ -116,6 +171,7 @@ class MavlinkEndpoint:
         make_mission_item: Callable[..., Any] | None = None,
         supported_mission_commands: Sequence[int] | None = None,
         tlog: Any = None,
+        signing_key: bytes | None = None,
     ) -> None:
         if not 1 <= sysid <= 250:
             raise ValueError(f"sysid {sysid} must be 1..250 (245 and 255 are ground stations)")
@@ -136,7 +192,7 @@ class MavlinkEndpoint:
                 supported_mission_commands = ap_types.MISSION_COMMANDS
         self.missions = MissionServer(
             self.reply, lambda text: self.statustext(4, text), make_mission_item, self._commit_mission,
-            lambda: list(self.ap.mission), tuple(supported_mission_commands),
+            lambda: list(self.ap.mission), tuple(supported_mission_commands), self.check_mission_item,
         )  # fmt: skip
         rates = {m.NAME: float(m.DEFAULT_RATE_HZ) for m in streams.STREAMS}
         for name, hz in (stream_rates_hz or {}).items():
@@ -149,8 +205,12 @@ class MavlinkEndpoint:
         self._default_interval = dict((k, s.interval_us) for k, s in self._streams.items())
         self._tx = codec.new_link(sysid, compid)
         self._tx_lock = threading.Lock()
-        self._rx_parsers: dict[tuple[int, Any], Any] = {}
+        self._peers: collections.OrderedDict[tuple[int, Any], _Peer] = collections.OrderedDict()
         self._inbox: collections.deque[tuple[Origin, Any]] = collections.deque()
+        self._param_lists: collections.OrderedDict[tuple[int, Any], list[Any]] = collections.OrderedDict()
+        self._warned: dict[str, float] = {}  # kind -> wall time of its last STATUSTEXT
+        self.signing_key: bytes | None = None
+        self._signing_link_id = 0
         self._after_ack: list[str] = []
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -168,6 +228,8 @@ class MavlinkEndpoint:
         # optional bridges.logs.tlog.TlogWriter (``--tlog``): every frame out (packed once in _pack,
         # whichever thread and however many links) and every good frame in (its raw bytes, in _parse)
         self.tlog = tlog
+        if signing_key is not None:
+            self.set_signing_key(signing_key)
 
     # --- Backend-style life cycle ------------------------------------------------------------
     def start(self) -> None:
@@ -216,46 +278,90 @@ class MavlinkEndpoint:
     def _io_loop(self) -> None:
         next_hb = time.monotonic()
         while not self._stop.is_set():
-            now = time.monotonic()
-            if now >= next_hb:
-                self._send_heartbeat()
-                next_hb = next_hb + HEARTBEAT_PERIOD_S if now - next_hb < HEARTBEAT_PERIOD_S else now + 1.0
-            socks: dict[Any, Link] = {}
-            for link in self.links:
-                for s in link.sockets():
-                    socks[s] = link
-            timeout = max(0.0, min(0.05, next_hb - time.monotonic()))
-            if not socks:
-                self._stop.wait(timeout)
-                continue
             try:
-                readable, _, _ = select.select(list(socks), [], [], timeout)
-            except (OSError, ValueError):  # a socket closed under us (TCP peer gone)
+                next_hb = self._io_once(next_hb)
+            except Exception as exc:  # noqa: BLE001  (the link thread must outlive anything a peer sends)
+                self.fault("io loop", exc)
+                self._stop.wait(0.01)
+
+    def _io_once(self, next_hb: float) -> float:
+        now = time.monotonic()
+        if now >= next_hb:
+            self._send_heartbeat()
+            next_hb = next_hb + HEARTBEAT_PERIOD_S if now - next_hb < HEARTBEAT_PERIOD_S else now + 1.0
+        socks: dict[Any, Link] = {}
+        for link in self.links:
+            for s in link.sockets():
+                socks[s] = link
+        timeout = max(0.0, min(0.05, next_hb - time.monotonic()))
+        if not socks:
+            self._stop.wait(timeout)
+            return next_hb
+        try:
+            readable, _, _ = select.select(list(socks), [], [], timeout)
+        except (OSError, ValueError):  # a socket closed under us (TCP peer gone)
+            return next_hb
+        for s in readable:
+            link = socks[s]
+            try:
+                chunks = link.read(s)
+            except OSError:
                 continue
-            for s in readable:
-                link = socks[s]
-                try:
-                    chunks = link.read(s)
-                except OSError:
-                    continue
-                for peer, data in chunks:
-                    self._parse(link, peer, data)
+            for peer, data in chunks:
+                self._parse(link, peer, data)
+        return next_hb
+
+    def _peer(self, link: Link, peer: Any, now: float) -> _Peer:
+        key = (id(link), peer)
+        p = self._peers.get(key)
+        if p is None:
+            if len(self._peers) >= MAX_PEERS_TRACKED:  # spoofed sources must not grow memory
+                self._peers.popitem(last=False)
+            p = self._peers[key] = _Peer(
+                self._new_parser(),
+                _Budget(PEER_RATE_PER_S, PEER_BURST, now),
+                _Budget(PEER_BYTES_PER_S, PEER_BYTES_BURST, now),
+            )
+        else:
+            self._peers.move_to_end(key)
+        return p
+
+    def _new_parser(self) -> Any:
+        parser = codec.new_link(0, 0)
+        if self.signing_key is not None:
+            parser.signing.secret_key = self.signing_key
+            parser.signing.allow_unsigned_callback = None  # MAVLink signing spec: refuse unsigned
+        return parser
 
     def _parse(self, link: Link, peer: Any, data: bytes) -> None:
-        key = (id(link), peer)
-        parser = self._rx_parsers.get(key)
-        if parser is None:
-            parser = self._rx_parsers[key] = codec.new_link(0, 0)
+        now = time.monotonic()
+        p = self._peer(link, peer, now)
+        if not (p.datagrams.take(1.0, now) and p.octets.take(float(len(data)), now)):
+            # over budget: dropped before any parsing, so a flood costs a recvfrom per datagram
+            self.stats.rx_flood_dropped += 1
+            if p.flooding_since is None:
+                p.flooding_since = now
+                log.warning("flood from %s: dropping datagrams above %g/s", peer, PEER_RATE_PER_S)
+            if link.stream_oriented:
+                p.parser = self._new_parser()  # a TCP stream resynchronises on the next frame
+            return
+        p.flooding_since = None
+        parser = p.parser
+        rejected0 = parser.signing.reject_count + parser.signing.badsig_count
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception:  # noqa: BLE001  (anything a hostile byte stream provokes: count, drop)
-            msgs = []
             self.stats.rx_bad_frames += 1
-            self._rx_parsers.pop(key, None)
+            p.parser = self._new_parser()
             return
+        refused = parser.signing.reject_count + parser.signing.badsig_count - rejected0
+        if refused:
+            self.stats.rx_unsigned_refused += refused
         tlog = self.tlog
         for m in msgs:
             if m.get_type() in ("BAD_DATA", "UNKNOWN"):
+                if refused and "signature" in str(getattr(m, "reason", "")):
+                    continue  # counted as refused, not as garbage
                 self.stats.rx_bad_frames += 1
                 continue
             if tlog is not None:
@@ -264,35 +370,89 @@ class MavlinkEndpoint:
             if (src_sys, src_comp) == (self.sysid, self.compid):
                 self.stats.rx_ignored += 1
                 continue
+            if len(self._inbox) >= MAX_INBOX:
+                self.stats.rx_flood_dropped += 1
+                continue
             self.stats.rx_messages += 1
             self._inbox.append((Origin(link, peer, src_sys, src_comp), m))
         if not link.stream_oriented and parser.buf_len() > 0:
             self.stats.rx_truncated += 1  # a datagram holds whole frames: drop the rest
-            self._rx_parsers.pop(key, None)
+            p.parser = self._new_parser()
+
+    # --- signing (MAVLink 2 message signing, https://mavlink.io/en/guide/message_signing.html) ----
+    def set_signing_key(self, key: bytes | None) -> None:
+        """Sign every frame out with ``key`` (32 bytes) and refuse unsigned frames in; None: off."""
+        if key is not None and len(key) != 32:
+            raise ValueError(f"signing key must be 32 bytes, got {len(key)}")
+        with self._tx_lock:
+            self.signing_key = key
+            sg = self._tx.signing
+            sg.secret_key = key
+            sg.sign_outgoing = key is not None
+            sg.link_id = self._signing_link_id
+            # the spec's timestamp: 10 us units since 2015-01-01 00:00 UTC, never going backwards
+            sg.timestamp = max(sg.timestamp, int((time.time() - 1_420_070_400) * 1e5))
+        for p in self._peers.values():
+            p.parser = self._new_parser()
 
     # --- sending -----------------------------------------------------------------------------
-    def _pack(self, msg: Any) -> bytes:
-        with self._tx_lock:
-            data = msg.pack(self._tx)
-            tlog = self.tlog
-            if tlog is not None:  # under the lock: the tlog's order is the sequence numbers' order
-                tlog.write(data)
-            return data
+    def _pack(self, msg: Any) -> bytes | None:
+        """The frame of ``msg``, or None when it cannot be packed (counted and logged, never raised)."""
+        try:
+            with self._tx_lock:
+                data = msg.pack(self._tx)
+                tlog = self.tlog
+                if tlog is not None:  # under the lock: the tlog's order is the sequence numbers' order
+                    tlog.write(data)
+                return data
+        except Exception as exc:  # noqa: BLE001  (a value out of its wire range must not stop the vehicle)
+            self.fault(f"pack {msg.get_type()}", exc, msg)
+            return None
 
     def broadcast(self, msg: Any) -> None:
         data = self._pack(msg)
+        if data is None:
+            return
         for link in self.links:
-            link.send(data)
+            try:
+                link.send(data)
+            except Exception as exc:  # noqa: BLE001
+                self.fault("link send", exc)
         self.stats.tx_messages += 1
 
     def reply(self, origin: Origin, msg: Any) -> None:
-        origin.link.send(self._pack(msg), origin.peer)
+        data = self._pack(msg)
+        if data is None:
+            return
+        try:
+            origin.link.send(data, origin.peer)
+        except Exception as exc:  # noqa: BLE001
+            self.fault("link send", exc)
         self.stats.tx_messages += 1
 
     def statustext(self, severity: int, text: str) -> None:
         self._statustext_id = (self._statustext_id % 65535) + 1
         for m in codec.statustext(severity, text, self._statustext_id):
             self.broadcast(m)
+
+    def fault(self, kind: str, exc: BaseException, msg: Any = None) -> None:
+        """An exception caught at the edge: counted by kind, logged once per kind with its cause."""
+        self.stats.handler_errors += 1
+        n = self.stats.faults.get(kind, 0)
+        self.stats.faults[kind] = n + 1
+        if n == 0:
+            log.error("%s: %s: %s (caused by %s; further ones only counted)", kind,
+                      type(exc).__name__, exc, _describe(msg), exc_info=exc)  # fmt: skip
+
+    def refuse(self, kind: str, text: str, severity: int = 4) -> None:
+        """An inbound value refused at the edge: counted; STATUSTEXT ``text`` at most every WARN_PERIOD_S."""
+        self.stats.refused += 1
+        self.count(f"refused_{kind}")
+        now = time.monotonic()
+        last = self._warned.get(kind)
+        if last is None or now - last >= WARN_PERIOD_S:
+            self._warned[kind] = now
+            self.statustext(severity, text)
 
     def _send_heartbeat(self) -> None:
         self.broadcast(self._hb)
@@ -391,11 +551,17 @@ class MavlinkEndpoint:
         if fn is None:
             result, reason = commands.UNSUPPORTED, ""
         else:
-            try:
-                result, reason = fn(self, cmd)
-            except Exception as exc:  # noqa: BLE001  (a refused command must never stop the vehicle)
-                self.stats.handler_errors += 1
-                result, reason = commands.FAILED, f"command {cmd.command} failed: {exc}"
+            why = commands.check_params(cmd)
+            if why:
+                result, reason = commands.DENIED, why
+            else:
+                try:
+                    result, reason = fn(self, cmd)
+                except Exception as exc:  # noqa: BLE001  (a refused command must never stop the vehicle)
+                    self.fault(f"command {cmd.command}", exc, cmd)
+                    result, reason = commands.FAILED, f"command {cmd.command} failed: internal error (logged)"
+        if result == commands.DENIED and reason:
+            self.stats.refused += 1
         self.reply(origin, codec.command_ack(cmd.command, result, origin.sysid, origin.compid))
         if result != commands.ACCEPTED and reason:
             self.statustext(4 if result != commands.FAILED else 3, reason)
@@ -453,9 +619,41 @@ class MavlinkEndpoint:
         interval = 0 if st is None else (st.interval_us if st.interval_us > 0 else -1)
         if msg_id == 0:
             interval = round(HEARTBEAT_PERIOD_S * 1e6)
-        self._after_ack_msgs = codec.message_interval(msg_id, interval)
-        self.broadcast(self._after_ack_msgs)
+        self.broadcast(codec.message_interval(msg_id, min(interval, 2**31 - 1)))
         return commands.ACCEPTED, ""
+
+    # --- checks at the edge (bridges/mavlink/limits.py) ---------------------------------------
+    def here(self) -> tuple[float, float] | None:
+        """The vehicle's latitude/longitude [deg] (None without an estimate)."""
+        e = self.estimate()
+        ok = getattr(e, "valid", False) and limits.finite(e.lat_deg, e.lon_deg)
+        return (float(e.lat_deg), float(e.lon_deg)) if ok else None
+
+    def check_target(self, lat_deg: float | None, lon_deg: float | None, alt_amsl_m: float | None,
+                     what: str) -> str | None:  # fmt: skip
+        """None when the target can be flown to; else why not (lat/lon or altitude None: not given)."""
+        home = self.home()
+        if lat_deg is not None or lon_deg is not None:
+            why = limits.check_reach(
+                math.nan if lat_deg is None else lat_deg, math.nan if lon_deg is None else lon_deg,
+                self.here(), home, self.param_server.store, what,
+            )  # fmt: skip
+            if why:
+                return why
+        if alt_amsl_m is not None:
+            return limits.check_altitude(alt_amsl_m, home, self.param_server.store, what)
+        return None
+
+    def check_mission_item(self, f: dict[str, Any], first_position: bool) -> str | None:
+        """A global mission item's position (degE7, altitude by frame) against the limits."""
+        lat, lon = f["x"] * 1e-7, f["y"] * 1e-7
+        alt = float(f["z"])
+        if f["frame"] in (6, 11):  # relative to home (terrain: flat world, the same)
+            alt += self.home_alt_m()
+        why = self.check_target(lat, lon, alt if math.isfinite(alt) else None, "mission item")
+        if why is None and first_position:
+            why = limits.check_first_waypoint(lat, lon, self.here(), self.param_server.store)
+        return why
 
     def inject_failure(self, unit: int, ftype: int, instance: int) -> tuple[int, str]:
         sim = self.sim
@@ -484,24 +682,48 @@ class MavlinkEndpoint:
 
     # --- simulation tick ---------------------------------------------------------------------
     def on_tick(self, time_us: int, sim: Any = None) -> None:
-        """Dispatch the queued messages, then send the streams that are due (simulation thread)."""
+        """Dispatch the queued messages, then send the streams that are due (simulation thread).
+
+        Every part is guarded: an exception is counted and logged (:meth:`fault`), the tick goes on.
+        Client messages get at most :data:`DISPATCH_BUDGET_S` of wall time per tick (the rest waits
+        in the bounded inbox), so no flood can starve the physics.
+        """
         self._time_us = time_us
         self._tick += 1
         if sim is not None:
             self.sim = sim
-        if self.sim is not None and hasattr(self.sim, "truth"):
-            self._truth = self.sim.truth()
+        try:
+            if self.sim is not None and hasattr(self.sim, "truth"):
+                self._truth = self.sim.truth()
+        except Exception as exc:  # noqa: BLE001
+            self.fault("truth", exc)
         n = 0
+        deadline = time.perf_counter() + DISPATCH_BUDGET_S
         while self._inbox and n < MAX_MESSAGES_PER_TICK:
             origin, msg = self._inbox.popleft()
             n += 1
             self._dispatch(origin, msg)
-        self.status_changed()
-        self.missions.poll(self.wall())
+            if time.perf_counter() > deadline:
+                break
+        self._guard("param list", self._send_param_lists)
+        self._guard("status", self.status_changed)
+        self._guard("mission poll", lambda: self.missions.poll(self.wall()))
+        self._guard("events", self._send_events)
+        self._guard("streams", lambda: self._send_streams(time_us))
+
+    def _guard(self, kind: str, fn: Callable[[], Any]) -> None:
+        try:
+            fn()
+        except Exception as exc:  # noqa: BLE001  (the physics thread never dies of a link)
+            self.fault(kind, exc)
+
+    def _send_events(self) -> None:
         for severity, text in self.ap.pop_events():
             self.statustext(severity, text)
         for seq in self.ap.pop_mission_reached():
             self.broadcast(codec.mission_item_reached(seq))
+
+    def _send_streams(self, time_us: int) -> None:
         topics = None
         for msg_id, st in self._streams.items():
             if st.interval_us <= 0 or msg_id == 0 or time_us < st.next_us:
@@ -511,11 +733,33 @@ class MavlinkEndpoint:
                 topics = self._topics()
             try:
                 msg = st.module.build(topics)
-            except Exception:  # noqa: BLE001  (one broken stream must not stop the vehicle)
+            except Exception as exc:  # noqa: BLE001  (one broken stream must not stop the vehicle)
                 self.count(f"stream_error_{st.module.NAME}")
+                self.fault(f"stream {st.module.NAME}", exc)
                 continue
             if msg is not None:
                 self.broadcast(msg)
+
+    # --- parameter lists: to the requester, paced -----------------------------------------------
+    def request_param_list(self, origin: Origin) -> None:
+        """Queue every PARAM_VALUE for ``origin``; a repeated request restarts its list (no duplicates)."""
+        key = (id(origin.link), origin.peer)
+        self._param_lists.pop(key, None)
+        if len(self._param_lists) >= MAX_PARAM_LISTS:
+            self._param_lists.popitem(last=False)
+        self._param_lists[key] = [origin, 0]
+
+    def _send_param_lists(self) -> None:
+        names = self.param_server.count
+        for key in list(self._param_lists):
+            entry = self._param_lists[key]
+            origin, k = entry
+            end = min(names, k + PARAM_LIST_PER_TICK)
+            for i in range(k, end):
+                self.reply(origin, self.param_server.value_msg_at(i))
+            entry[1] = end
+            if end >= names:
+                del self._param_lists[key]
 
     def _dispatch(self, origin: Origin, msg: Any) -> None:
         name = msg.get_type()
@@ -530,8 +774,8 @@ class MavlinkEndpoint:
         try:
             fn(self, origin, msg)
         except Exception as exc:  # noqa: BLE001  (malformed content must never be fatal)
-            self.stats.handler_errors += 1
-            self.statustext(3, f"{name} not handled: {exc}")
+            self.fault(f"handler {name}", exc, msg)
+            self.refuse(f"error_{name}", f"{name} could not be handled (internal error, logged)", 3)
 
     # --- what the streams read ---------------------------------------------------------------
     def _topics(self) -> Any:

@@ -4,6 +4,12 @@ A handler is ``fn(ctx, origin, msg)``; ``ctx`` is the :class:`~bridges.mavlink.e
 and ``origin`` says which link/peer/sysid/compid the message came from (replies go back there).
 Messages addressed to another system or component are dropped before dispatch. Messages with
 no handler (RC, PING, REQUEST_DATA_STREAM, the GCS heartbeat ...) are ignored.
+
+Off-board set-points are checked before they reach the autopilot (bridges/mavlink/limits.py): a
+used field that is not finite, a position beyond the vehicle's reach or a velocity beyond
+``limits.SPEED_MAX_M_S`` is ignored with a STATUSTEXT (once per 5 s) and counted; the autopilot
+keeps flying the last good set-point (and falls back to hold after COM_OF_LOSS_T without one, as
+PX4 does). Nothing a client sends is handed to the controller unchecked.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from bridges.mavlink import codec, commands
+from bridges.mavlink import codec, commands, limits
 
 # SET_POSITION_TARGET_* type_mask bits (POSITION_TARGET_TYPEMASK)
 _POS_IGNORE = 0x7
@@ -51,8 +57,8 @@ def on_set_mode(ctx: Any, origin: Any, msg: Any) -> None:
 
 
 def on_param_request_list(ctx: Any, origin: Any, msg: Any) -> None:
-    for m in ctx.param_server.all_values():
-        ctx.reply(origin, m)
+    """Every PARAM_VALUE to the requester, paced by the endpoint (a repeat restarts, never doubles)."""
+    ctx.request_param_list(origin)
 
 
 def on_param_request_read(ctx: Any, origin: Any, msg: Any) -> None:
@@ -103,10 +109,26 @@ def _yaw(msg: Any) -> float:
     return math.nan if int(msg.type_mask) & _YAW_IGNORE or not math.isfinite(msg.yaw) else float(msg.yaw)
 
 
+def _offboard_refused(ctx: Any, why: str) -> None:
+    ctx.refuse("offboard", f"Offboard setpoint ignored, holding the last one: {why}")
+
+
 def _offboard_ned(ctx: Any, mask: int, pos: tuple[float, float, float] | None, vel: Any, msg: Any) -> None:
+    if not (mask & _YAW_IGNORE) and math.isinf(msg.yaw):
+        _offboard_refused(ctx, f"yaw {msg.yaw}")
+        return
     if pos is not None and (mask & _POS_IGNORE) != _POS_IGNORE:
+        why = limits.check_vector(tuple(pos[:2]), limits.REACH_HOR_M, "position north/east [m]")
+        why = why or limits.check_vector((pos[2],), limits.REACH_UP_M, "position down [m]")
+        if why:
+            _offboard_refused(ctx, why)
+            return
         ctx.ap.offboard_position_ned(*pos, _yaw(msg))
     elif (mask & _VEL_IGNORE) != _VEL_IGNORE:
+        why = limits.check_vector(tuple(vel), limits.SPEED_MAX_M_S, "velocity [m/s]")
+        if why:
+            _offboard_refused(ctx, why)
+            return
         ctx.ap.offboard_velocity_ned(*vel, _yaw(msg))
     else:
         ctx.count("offboard_ignored")  # acceleration/force set-points are not supported
@@ -141,7 +163,14 @@ def on_set_position_target_global_int(ctx: Any, origin: Any, msg: Any) -> None:
     alt = float(msg.alt)
     if frame in (3, 6, 10, 11):  # relative to home (terrain treated as relative: flat world)
         alt += ctx.home_alt_m()
-    pos = ctx.global_to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7, alt)
+    pos = None
+    if (mask & _POS_IGNORE) != _POS_IGNORE:
+        lat, lon = msg.lat_int * 1e-7, msg.lon_int * 1e-7
+        why = ctx.check_target(lat, lon, alt, "offboard position")
+        if why:
+            _offboard_refused(ctx, why)
+            return
+        pos = ctx.global_to_ned(lat, lon, alt)
     _offboard_ned(ctx, mask, pos, (float(msg.vx), float(msg.vy), float(msg.vz)), msg)
 
 
@@ -150,7 +179,30 @@ def on_set_attitude_target(ctx: Any, origin: Any, msg: Any) -> None:
     if mask & _ATT_IGNORE:
         ctx.count("offboard_ignored")  # body-rate-only set-points are not supported
         return
-    ctx.ap.offboard_attitude(tuple(float(c) for c in msg.q), float(msg.thrust))
+    q = tuple(float(c) for c in msg.q)
+    thrust = float(msg.thrust)
+    if not limits.finite(*q, thrust) or not 0.0 <= thrust <= 1.0 or not sum(c * c for c in q) > 1e-6:
+        _offboard_refused(ctx, f"attitude q {q} thrust {thrust}: q must be a rotation, thrust 0..1")
+        return
+    ctx.ap.offboard_attitude(q, thrust)
+
+
+def on_setup_signing(ctx: Any, origin: Any, msg: Any) -> None:
+    """SETUP_SIGNING (MAVLink signing spec): a new 32-byte key, all zeros = signing off.
+
+    Taken only over a secure channel: when signing is on, the message itself was signed with the
+    current key (unsigned frames never get here); when it is off, only from a loopback peer (the
+    spec's "USB or another secure link"; a network peer cannot switch on a key nobody else knows)."""
+    if ctx.signing_key is None and not _loopback(origin.peer):
+        ctx.refuse("signing", "SETUP_SIGNING refused: only from this machine while signing is off")
+        return
+    key = bytes(bytearray(msg.secret_key))
+    ctx.set_signing_key(None if not any(key) else key)
+    ctx.statustext(5, "MAVLink signing " + ("off" if not any(key) else "on: unsigned packets refused"))
+
+
+def _loopback(peer: Any) -> bool:
+    return isinstance(peer, tuple) and len(peer) == 2 and str(peer[0]).startswith("127.")
 
 
 # MAVLink FTP (FILE_TRANSFER_PROTOCOL payload header: seq u16, session, opcode, size, req_opcode,
@@ -197,4 +249,5 @@ HANDLERS: dict[str, Callable[[Any, Any, Any], None]] = {
     "SET_POSITION_TARGET_GLOBAL_INT": on_set_position_target_global_int,
     "SET_ATTITUDE_TARGET": on_set_attitude_target,
     "FILE_TRANSFER_PROTOCOL": on_file_transfer_protocol,
+    "SETUP_SIGNING": on_setup_signing,
 }

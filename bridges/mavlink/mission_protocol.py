@@ -14,7 +14,14 @@ nothing to clear). AUTOPILOT_VERSION does not advertise MISSION_FENCE / MISSION_
 Item checks on upload (MISSION_ACK code in brackets): frame [UNSUPPORTED_FRAME]; command not in
 the autopilot's list [UNSUPPORTED]; seq other than expected: ignored and the expected item is
 re-requested; a NAV item with lat/lon 0/0 [INVALID_PARAM5_X]; more than :data:`MAX_ITEMS`
-[NO_SPACE]. Times here are wall-clock seconds passed in by the caller.
+[NO_SPACE]. Never coerced: a legacy float MISSION_ITEM whose x/y is not finite is refused
+[INVALID_PARAM5_X / INVALID_PARAM6_Y] before its conversion to degE7 (NaN once became 0: the
+equator); any infinite param1..4 [INVALID_PARAM1..4]; a non-finite altitude [INVALID_PARAM7].
+Every global item with a position (TAKEOFF/LAND may omit it: 0/0) goes through the endpoint's
+``check_item`` (bridges/mavlink/limits.py: on Earth, geofence, reach, and for the first one
+PX4's MIS_DIST_1WP, ``FeasibilityChecker::checkHorizontalDistanceToFirstWaypoint``): latitude
+problems [INVALID_PARAM5_X], altitude problems [INVALID_PARAM7]. Times here are wall-clock
+seconds passed in by the caller.
 """
 
 from __future__ import annotations
@@ -35,7 +42,9 @@ MAV_MISSION_ERROR = 1
 MAV_MISSION_UNSUPPORTED_FRAME = 2
 MAV_MISSION_UNSUPPORTED = 3
 MAV_MISSION_NO_SPACE = 4
+MAV_MISSION_INVALID_PARAM1 = 6
 MAV_MISSION_INVALID_PARAM5_X = 10
+MAV_MISSION_INVALID_PARAM6_Y = 11
 MAV_MISSION_INVALID_PARAM7 = 12
 MAV_MISSION_INVALID_SEQUENCE = 13
 MAV_MISSION_DENIED = 14
@@ -46,6 +55,8 @@ ITEM_RETRIES = 5  # re-requests before the upload is cancelled
 MAX_ITEMS = 500
 SUPPORTED_FRAMES = (2, 5, 6)  # MISSION, GLOBAL_INT, GLOBAL_RELATIVE_ALT_INT (0/3 arrive as 5/6)
 NAV_COMMANDS_WITH_POSITION = (16, 17, 18, 19, 31)  # WAYPOINT, LOITER_*; TAKEOFF/LAND may omit it
+NAV_COMMANDS_MAYBE_POSITION = (21, 22)  # LAND, TAKEOFF: 0/0 = where the vehicle is
+GLOBAL_FRAMES = (5, 6, 11)  # after normalisation (codec._INT_FRAME_OF)
 
 
 @dataclass
@@ -60,6 +71,13 @@ class Upload:
     @property
     def expected(self) -> int:
         return len(self.items)
+
+
+class _Fields:
+    """Attribute access to a mission item's field dict (for :meth:`MissionServer._has_position`)."""
+
+    def __init__(self, f: dict[str, Any]) -> None:
+        self.command, self.frame, self.x, self.y = f["command"], f["frame"], f["x"], f["y"]
 
 
 class MissionServer:
@@ -79,6 +97,7 @@ class MissionServer:
         commit: Callable[[list[Any]], tuple[bool, str]],
         current_items: Callable[[], list[Any]],
         supported_commands: tuple[int, ...],
+        check_item: Callable[[dict[str, Any], bool], str | None] | None = None,
     ) -> None:
         self._send = send
         self._warn = warn
@@ -86,6 +105,7 @@ class MissionServer:
         self._commit = commit
         self._current_items = current_items
         self.supported_commands = tuple(supported_commands)
+        self._check_item = check_item
         self.upload: Upload | None = None
         self.cancelled = 0  # uploads given up after the retries
         self.completed = 0
@@ -135,8 +155,11 @@ class MissionServer:
         if seq != up.expected:
             self._request(up, now_s)
             return
-        f = codec.mission_item_fields(msg)
-        code, why = self._check(f)
+        code, why = self._check_raw(msg)
+        f = codec.mission_item_fields(msg) if code == MAV_MISSION_ACCEPTED else {}
+        if code == MAV_MISSION_ACCEPTED:
+            first = not any(self._has_position(it) for it in up.items)
+            code, why = self._check(f, first)
         if code != MAV_MISSION_ACCEPTED:
             self.upload = None
             self._warn(f"mission item {seq}: {why}")
@@ -160,7 +183,34 @@ class MissionServer:
             self._warn(f"mission refused: {reason}")
             self._ack(origin, MAV_MISSION_DENIED, mission_type)
 
-    def _check(self, f: dict[str, Any]) -> tuple[int, str]:
+    @staticmethod
+    def _check_raw(msg: Any) -> tuple[int, str]:
+        """The values as sent, before any conversion: nothing infinite, no NaN coordinate."""
+        for k, name in enumerate(("param1", "param2", "param3", "param4")):
+            v = float(getattr(msg, name))
+            if math.isinf(v):  # NaN is MAVLink's "not given" (e.g. a waypoint's yaw)
+                return MAV_MISSION_INVALID_PARAM1 + k, f"{name} {v} is not a number"
+        if msg.get_type() == "MISSION_ITEM":
+            if not math.isfinite(float(msg.x)):
+                return MAV_MISSION_INVALID_PARAM5_X, f"x/latitude {msg.x} is not a number"
+            if not math.isfinite(float(msg.y)):
+                return MAV_MISSION_INVALID_PARAM6_Y, f"y/longitude {msg.y} is not a number"
+            if int(msg.frame) in (0, 3, 10) and (abs(float(msg.x)) > 90.0 or abs(float(msg.y)) > 180.0):
+                return MAV_MISSION_INVALID_PARAM5_X, f"latitude/longitude {msg.x}/{msg.y} out of range"
+        if math.isinf(float(msg.z)):
+            return MAV_MISSION_INVALID_PARAM7, f"z/altitude {msg.z} is not a number"
+        return MAV_MISSION_ACCEPTED, ""
+
+    @staticmethod
+    def _has_position(item: Any) -> bool:
+        cmd, frame = int(item.command), int(item.frame)
+        if frame not in GLOBAL_FRAMES:
+            return False
+        return cmd in NAV_COMMANDS_WITH_POSITION or (
+            cmd in NAV_COMMANDS_MAYBE_POSITION and not (int(item.x) == 0 and int(item.y) == 0)
+        )
+
+    def _check(self, f: dict[str, Any], first_position: bool = False) -> tuple[int, str]:
         if f["frame"] not in SUPPORTED_FRAMES:
             return MAV_MISSION_UNSUPPORTED_FRAME, f"frame {f['frame']} is not supported"
         if f["command"] not in self.supported_commands:
@@ -172,6 +222,19 @@ class MissionServer:
                 return MAV_MISSION_INVALID_PARAM5_X, "latitude/longitude out of range"
             if not math.isfinite(f["z"]):
                 return MAV_MISSION_INVALID_PARAM7, "altitude is not a number"
+        item = _Fields(f)
+        if self._has_position(item):
+            if not -900_000_000 <= f["x"] <= 900_000_000 or not -1_800_000_000 <= f["y"] <= 1_800_000_000:
+                return MAV_MISSION_INVALID_PARAM5_X, "latitude/longitude out of range"
+            if math.isnan(f["z"]) and f["command"] in NAV_COMMANDS_WITH_POSITION:
+                return MAV_MISSION_INVALID_PARAM7, "altitude is not a number"
+            if self._check_item is not None:
+                why = self._check_item(f, first_position)
+                if why:
+                    code = MAV_MISSION_INVALID_PARAM7 if "altitude" in why or "above home" in why else (
+                        MAV_MISSION_INVALID_PARAM5_X
+                    )
+                    return code, why
         return MAV_MISSION_ACCEPTED, ""
 
     def poll(self, now_s: float) -> None:

@@ -47,6 +47,9 @@ class ParamServer:
             name, self.store.get(name), self.type_of(name), self.count, self._index[name]
         )
 
+    def value_msg_at(self, index: int) -> Any:
+        return self.value_msg(self._names[index])
+
     def all_values(self) -> list[Any]:
         return [self.value_msg(n) for n in self._names]
 
