@@ -111,8 +111,20 @@ def arm_disarm(ctx: Any, c: Command) -> Result:
     return _res(ctx.ap.disarm(force=force))
 
 
+def _lat_lon_given_ok(ctx: Any, c: Command, what: str) -> str | None:
+    """A command whose optional lat/lon (PX4: used when finite) must then be a reachable position."""
+    if math.isnan(c.lat_deg):
+        return None
+    return ctx.check_target(c.lat_deg, c.lon_deg, None, what)
+
+
 def nav_takeoff(ctx: Any, c: Command) -> Result:
-    """p7 NaN -> MIS_TAKEOFF_ALT. Finite p7: AMSL when above home (QGC, PX4), else relative (MAVProxy)."""
+    """p7 NaN -> MIS_TAKEOFF_ALT. Finite p7: AMSL when above home (QGC, PX4), else relative (MAVProxy).
+    PX4 takes off toward param5/6 when they are finite: they are checked although this one climbs
+    where it is."""
+    why = _lat_lon_given_ok(ctx, c, "takeoff")
+    if why:
+        return DENIED, why
     alt = None
     if math.isfinite(c.raw_z):
         if c.frame in (3, 6):
@@ -130,6 +142,9 @@ def nav_takeoff(ctx: Any, c: Command) -> Result:
 
 
 def nav_land(ctx: Any, c: Command) -> Result:
+    why = _lat_lon_given_ok(ctx, c, "land")
+    if why:
+        return DENIED, why
     return _res(ctx.ap.land())
 
 

@@ -48,7 +48,7 @@ PEER_BURST = 2000.0  # [datagrams]
 PEER_BYTES_PER_S = 300_000.0  # [B/s] sustained
 PEER_BYTES_BURST = 600_000.0  # [B]
 MAX_PEERS_TRACKED = 256  # parsers/budgets kept (least recently seen forgotten first)
-MAX_INBOX = 2000  # queued client messages; beyond: dropped and counted
+MAX_QUEUED_PER_PEER = 100  # client messages queued per peer; beyond: dropped and counted
 PARAM_LIST_PER_TICK = 25  # PARAM_VALUEs per requester per tick (50 Hz sim time: 1250/s at x1)
 MAX_PARAM_LISTS = 16  # concurrent PARAM_REQUEST_LIST downloads (a new one replaces the oldest)
 WARN_PERIOD_S = 5.0  # [s] wall: one STATUSTEXT per kind of refusal at most this often
@@ -129,6 +129,7 @@ class _Peer:
     datagrams: _Budget
     octets: _Budget
     flooding_since: float | None = None
+    inbox: collections.deque[tuple[Origin, Any]] = field(default_factory=collections.deque)
 
 
 def _describe(msg: Any) -> str:
@@ -206,7 +207,7 @@ class MavlinkEndpoint:
         self._tx = codec.new_link(sysid, compid)
         self._tx_lock = threading.Lock()
         self._peers: collections.OrderedDict[tuple[int, Any], _Peer] = collections.OrderedDict()
-        self._inbox: collections.deque[tuple[Origin, Any]] = collections.deque()
+        self._rr = 0  # round-robin start among the peers' inboxes
         self._param_lists: collections.OrderedDict[tuple[int, Any], list[Any]] = collections.OrderedDict()
         self._warned: dict[str, float] = {}  # kind -> wall time of its last STATUSTEXT
         self.signing_key: bytes | None = None
@@ -255,7 +256,8 @@ class MavlinkEndpoint:
         self.started = False
 
     def reset(self) -> None:
-        self._inbox.clear()
+        for p in list(self._peers.values()):
+            p.inbox.clear()
 
     def actuator_command(self) -> None:
         return None  # the endpoint never flies the vehicle
@@ -370,11 +372,11 @@ class MavlinkEndpoint:
             if (src_sys, src_comp) == (self.sysid, self.compid):
                 self.stats.rx_ignored += 1
                 continue
-            if len(self._inbox) >= MAX_INBOX:
+            if len(p.inbox) >= MAX_QUEUED_PER_PEER:
                 self.stats.rx_flood_dropped += 1
                 continue
             self.stats.rx_messages += 1
-            self._inbox.append((Origin(link, peer, src_sys, src_comp), m))
+            p.inbox.append((Origin(link, peer, src_sys, src_comp), m))
         if not link.stream_oriented and parser.buf_len() > 0:
             self.stats.rx_truncated += 1  # a datagram holds whole frames: drop the rest
             p.parser = self._new_parser()
@@ -697,19 +699,34 @@ class MavlinkEndpoint:
                 self._truth = self.sim.truth()
         except Exception as exc:  # noqa: BLE001
             self.fault("truth", exc)
-        n = 0
-        deadline = time.perf_counter() + DISPATCH_BUDGET_S
-        while self._inbox and n < MAX_MESSAGES_PER_TICK:
-            origin, msg = self._inbox.popleft()
-            n += 1
-            self._dispatch(origin, msg)
-            if time.perf_counter() > deadline:
-                break
+        self._dispatch_inboxes()
         self._guard("param list", self._send_param_lists)
         self._guard("status", self.status_changed)
         self._guard("mission poll", lambda: self.missions.poll(self.wall()))
         self._guard("events", self._send_events)
         self._guard("streams", lambda: self._send_streams(time_us))
+
+    def _dispatch_inboxes(self) -> None:
+        """Client messages, one per peer in turn (a flooding peer delays only itself), within budget."""
+        peers = [p for p in list(self._peers.values()) if p.inbox]
+        if not peers:
+            return
+        n = 0
+        deadline = time.perf_counter() + DISPATCH_BUDGET_S
+        start = self._rr % len(peers)
+        self._rr += 1
+        order = peers[start:] + peers[:start]
+        while order and n < MAX_MESSAGES_PER_TICK:
+            for p in order:
+                try:
+                    origin, msg = p.inbox.popleft()
+                except IndexError:
+                    continue
+                n += 1
+                self._dispatch(origin, msg)
+            if time.perf_counter() > deadline:
+                return
+            order = [p for p in order if p.inbox]
 
     def _guard(self, kind: str, fn: Callable[[], Any]) -> None:
         try:

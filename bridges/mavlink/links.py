@@ -25,6 +25,9 @@ PEER_TIMEOUT_S = 10.0  # [s] of wall time after which a silent udpin/udpout peer
 DEFAULT_URLS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 SCHEMES = ("udpout", "udpin", "tcpin")
 _RECV_SIZE = 65535
+# [B] kernel receive buffer asked for (clamped by net.core.rmem_max): a burst of a flood waits there
+# for the I/O thread instead of being dropped by the kernel along with the other peers' datagrams
+RCVBUF_BYTES = 4 * 1024 * 1024
 
 Peer = tuple  # (host, port) for UDP; ("tcp", fileno) for a TCP connection
 
@@ -110,6 +113,8 @@ class UdpLink(Link):
 
     def open(self) -> None:
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        with contextlib.suppress(OSError):
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
         if self.url.scheme == "udpout":
             s.bind((_local_bind_host(self.url.host), 0))
             self._fixed = (socket.gethostbyname(self.url.host), self.url.port)
