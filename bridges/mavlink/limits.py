@@ -11,7 +11,8 @@ PX4 semantics (v1.16):
   ``Geofence`` checks and ``HomePosition::setManually`` reject anything else; ``map_projection``
   is undefined outside);
 - the first waypoint of a mission no farther than ``MIS_DIST_1WP`` from the vehicle
-  (``FeasibilityChecker::checkHorizontalDistanceToFirstWaypoint``: "First waypoint too far away");
+  (``FeasibilityChecker::checkHorizontalDistanceToFirstWaypoint``: "First waypoint too far away";
+  v1.16 documents it as a warning, here it refuses the upload, as ``sitl fly`` refuses the file);
 - every target inside the geofence's ``GF_MAX_HOR_DIST`` / ``GF_MAX_VER_DIST`` of home when they
   are set (> 0; PX4's ``Geofence::isInsidePolygonOrCircle`` / ``checkAll``, used by Navigator for
   DO_REPOSITION and by the feasibility checker for missions).

@@ -55,20 +55,6 @@ PARAMS: tuple[ParamDef, ...] = (
         "NAV_ACC_RAD", R, 2.0, 0.05, 200.0, "m", "waypoint acceptance radius (when the item gives none)"
     ),
     ParamDef("NAV_MC_ALT_RAD", R, 0.8, 0.05, 10.0, "m", "waypoint vertical acceptance"),
-    # mission feasibility and geofence (checked at the MAVLink edge, bridges/mavlink/limits.py)
-    ParamDef(
-        "MIS_DIST_1WP",
-        R,
-        10000.0,
-        0.0,
-        100000.0,
-        "m",
-        "first mission waypoint no farther than this from the vehicle (0 = off; PX4 v1.16 default)",
-    ),  # fmt: skip
-    ParamDef(
-        "GF_MAX_HOR_DIST", R, 0.0, 0.0, 100000.0, "m", "geofence: max horizontal distance from home (0 = off)"
-    ),
-    ParamDef("GF_MAX_VER_DIST", R, 0.0, 0.0, 10000.0, "m", "geofence: max height above home (0 = off)"),
     ParamDef("MC_ORBIT_RAD_MAX", R, 1000.0, 1.0, 10000.0, "m", "maximum orbit radius (DO_ORBIT)"),
     ParamDef(
         "MC_ORBIT_YAW_MOD",
