@@ -130,6 +130,14 @@ def run_endurance(scenario: Scenario) -> EnduranceResult:
     table = scenario.autopilot if scenario.autopilot else DEFAULT_TABLE
     backend = EmbeddedAutopilotBackend(sim, table=table)
     sched = Scheduler(sim)
+    pl = scenario.payload  # as the runner does: attached at attach_s (now, if 0), released at release_s
+    if pl.mass_kg > 0.0:
+        if pl.attach_s == 0.0:
+            sim.set_payload(True)
+        else:
+            sched.at(round(pl.attach_s * 1e6), lambda _t: sim.set_payload(True), "payload attach")
+        if pl.release_s is not None:
+            sched.at(round(pl.release_s * 1e6), lambda _t: sim.set_payload(False), "payload release")
     sched.every(backend.rate_hz, backend_task(backend, sim), "autopilot")
     sched.every(50, lambda _t: sim.update_wind(1.0 / 50), "wind")
     mon = _Monitor(sim, backend)

@@ -56,3 +56,20 @@ def test_requirement_without_touchdown_names_the_reason():
     assert res.end_reason == "duration reached" and res.touchdown_time_s is None
     msg = check_requirements(res, None, 10.0)
     assert "no touchdown" in msg and "duration reached" in msg
+
+
+def test_endurance_carries_the_payload():
+    """The payload is on board (it was ignored: `sitl endurance --payload-kg` flew the bare vehicle).
+
+    Over the same 12 s, holding 0.5 kg more (2.0 kg instead of 1.5 kg) takes more power: momentum
+    theory at equal rotors puts hover power ~ weight^1.5, (2.0 / 1.5)^1.5 = 1.54; losses in the
+    motors and the pack make it more, takeoff and the avionics loads (the same for both) less.
+    """
+    bare = run_endurance(load_scenario("endurance", {"duration": 12.0}))
+    loaded = run_endurance(load_scenario("endurance", {"duration": 12.0, "payload.mass_kg": 0.5}))
+    ratio = loaded.energy_battery_j / bare.energy_battery_j
+    assert 1.3 < ratio < 1.8, ratio
+    late = run_endurance(
+        load_scenario("endurance", {"duration": 12.0, "payload.mass_kg": 0.5, "payload.attach_s": 30.0})
+    )
+    assert late.energy_battery_j == bare.energy_battery_j  # attached after the end: never carried
