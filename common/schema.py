@@ -255,9 +255,7 @@ def _parse_number_table(v: object, spec: FieldSpec, path: str, err: Err) -> obje
     ok = True
     for name, x in v.items():
         if not is_number(x):
-            err(
-                f"{path}.{name} = {fmt_value(x)} has the wrong type (expected a number, got {type_name(x)})"
-            )
+            err(f"{path}.{name} = {fmt_value(x)} has the wrong type (expected a number, got {type_name(x)})")
             ok = False
         elif not math.isfinite(x):
             err(f"{path}.{name} = {fmt_value(x)} is out of range (allowed any finite number)")

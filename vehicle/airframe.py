@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from common.schema import not_text
+from common.units import RPM_PER_RAD_S
 from vehicle.layout import BATTERY_MODELS, MOTOR_MODELS, N_ROTORS
 
 
@@ -390,7 +391,7 @@ def load_airframe(source: str | Path) -> Airframe:
 
     ns = values["battery.cells_series"]
     npar = values["battery.cells_parallel"]
-    ke = values["motor.ke"] if "motor.ke" in values else 60.0 / (2.0 * math.pi * values["motor.kv"])
+    ke = values["motor.ke"] if "motor.ke" in values else RPM_PER_RAD_S / values["motor.kv"]  # [V s/rad]
     scale_r = ns / npar  # stack scaling of cell R (and 1/scale of C)
     battery = Battery(
         model=battery_model,

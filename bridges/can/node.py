@@ -30,13 +30,13 @@ or ``socketcan:IFACE`` (e.g. ``socketcan:vcan0``).
 from __future__ import annotations
 
 import logging
-import math
 import queue
 import threading
 import time
 from collections.abc import Callable
 from typing import Any
 
+from common.units import RPM_PER_RAD_S
 from vehicle.layout import (
     A_IBAT,
     A_IESC,
@@ -60,7 +60,6 @@ BATTERY_DIVIDER = 5
 NODE_STATUS_DIVIDER = 50
 NOMINAL_CELL_V = 3.7
 KELVIN = 273.15
-RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 QUEUE_SIZE = 512
 MAX_DUTY = 0.2  # the sender thread's share of a core (of the GIL) while the simulation runs
 
@@ -193,7 +192,7 @@ class DroneCanNode:
                     voltage=v_bus,
                     current=i_esc[k],
                     temperature=25.0 + KELVIN,
-                    rpm=int(round(abs(omega[k]) * RAD_S_TO_RPM)),
+                    rpm=int(round(abs(omega[k]) * RPM_PER_RAD_S)),
                     power_rating_pct=int(round(100.0 * min(1.0, max(0.0, throttle[k])))),
                     esc_index=k,
                 )

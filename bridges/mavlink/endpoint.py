@@ -35,6 +35,7 @@ from bridges.mavlink import codec, commands, handlers, limits, streams
 from bridges.mavlink.links import DEFAULT_URLS, Link, make_link
 from bridges.mavlink.mission_protocol import MissionServer
 from bridges.mavlink.params import ParamServer
+from common.units import RPM_PER_RAD_S
 
 HEARTBEAT_PERIOD_S = 1.0  # [s] wall time
 ON_TICK_RATE_HZ = 50  # [Hz] sim time: dispatch + streams (the maximum stream rate)
@@ -70,7 +71,6 @@ _SENSORS = (
     | codec.SENSOR_BATTERY
     | codec.SENSOR_PREARM
 )
-_RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 
 
 @dataclass(frozen=True)
@@ -845,7 +845,7 @@ class MavlinkEndpoint:
             sensors_health=health,
             load=0.2,
             unix_us=self._unix0_us + self._time_us,
-            motor_rpm=[float(w) * _RAD_S_TO_RPM for w in t.motor_speed_rad_s] if t is not None else [0.0] * 4,
+            motor_rpm=[float(w) * RPM_PER_RAD_S for w in t.motor_speed_rad_s] if t is not None else [0.0] * 4,
             motor_failed=failed,
             esc_temperature_c=math.nan,
             sysid=self.sysid,
