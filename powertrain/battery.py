@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from powertrain.jit import njit
+from common.jit import njit
 
 BATTERY_IDEAL = 0
 BATTERY_SHEPHERD = 1

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from powertrain.jit import njit
+from common.jit import njit
 
 
 @njit

@@ -11,7 +11,7 @@ the current can fall to zero (discontinuous conduction). The bus then sees the p
 
 from __future__ import annotations
 
-from powertrain.jit import njit
+from common.jit import njit
 
 
 @njit

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from powertrain.jit import njit
+from common.jit import njit
 
 
 @njit

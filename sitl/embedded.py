@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from powertrain.jit import njit
+from common.jit import njit
 from sitl.autopilot import Autopilot, AutopilotConfig, MissionItem, ParameterError, ParameterStore
 from sitl.autopilot.control import control_step
 from sitl.autopilot.estimator import attitude_rates_from_hsq

@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from sitl.jit import njit
+from common.jit import njit
+from common.layout import Layout
 
 STANDARD_GRAVITY = 9.80665  # [m/s^2] for m/s^2 -> mG (duplicated from vehicle.world: layering)
 
@@ -164,24 +165,45 @@ class HilActuatorControls:
     flags: int  # HIL_ACTUATOR_CONTROLS_FLAGS (1 = lockstep)
 
 
-# HIL_STATE_QUATERNION as a float64 array (compiled callers); the field order of the record
-HSQ_TIME_USEC = 0
-HSQ_ATTITUDE_QUATERNION = 1  # 4
-HSQ_ROLLSPEED = 5
-HSQ_PITCHSPEED = 6
-HSQ_YAWSPEED = 7
-HSQ_LAT = 8
-HSQ_LON = 9
-HSQ_ALT = 10
-HSQ_VX = 11
-HSQ_VY = 12
-HSQ_VZ = 13
-HSQ_IND_AIRSPEED = 14
-HSQ_TRUE_AIRSPEED = 15
-HSQ_XACC = 16
-HSQ_YACC = 17
-HSQ_ZACC = 18
-HSQ_SIZE = 19
+# HIL_STATE_QUATERNION as a float64 array (compiled callers): the fields of the record, in its order,
+# in wire units
+HSQ_LAYOUT = Layout(
+    (
+        ("time_usec", 1, "us"),
+        ("attitude_quaternion", 4, "-"),
+        ("rollspeed", 1, "rad/s"),
+        ("pitchspeed", 1, "rad/s"),
+        ("yawspeed", 1, "rad/s"),
+        ("lat", 1, "degE7"),
+        ("lon", 1, "degE7"),
+        ("alt", 1, "mm"),
+        ("vx", 1, "cm/s"),
+        ("vy", 1, "cm/s"),
+        ("vz", 1, "cm/s"),
+        ("ind_airspeed", 1, "cm/s"),
+        ("true_airspeed", 1, "cm/s"),
+        ("xacc", 1, "mG"),
+        ("yacc", 1, "mG"),
+        ("zacc", 1, "mG"),
+    )
+)
+HSQ_TIME_USEC = HSQ_LAYOUT["time_usec"]
+HSQ_ATTITUDE_QUATERNION = HSQ_LAYOUT["attitude_quaternion"]
+HSQ_ROLLSPEED = HSQ_LAYOUT["rollspeed"]
+HSQ_PITCHSPEED = HSQ_LAYOUT["pitchspeed"]
+HSQ_YAWSPEED = HSQ_LAYOUT["yawspeed"]
+HSQ_LAT = HSQ_LAYOUT["lat"]
+HSQ_LON = HSQ_LAYOUT["lon"]
+HSQ_ALT = HSQ_LAYOUT["alt"]
+HSQ_VX = HSQ_LAYOUT["vx"]
+HSQ_VY = HSQ_LAYOUT["vy"]
+HSQ_VZ = HSQ_LAYOUT["vz"]
+HSQ_IND_AIRSPEED = HSQ_LAYOUT["ind_airspeed"]
+HSQ_TRUE_AIRSPEED = HSQ_LAYOUT["true_airspeed"]
+HSQ_XACC = HSQ_LAYOUT["xacc"]
+HSQ_YACC = HSQ_LAYOUT["yacc"]
+HSQ_ZACC = HSQ_LAYOUT["zacc"]
+HSQ_SIZE = HSQ_LAYOUT.size
 
 
 @njit

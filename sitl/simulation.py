@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from common.jit import njit
 from powertrain.battery import state_of_charge
-from powertrain.jit import njit
 from sitl.scenario import Scenario
 from vehicle.airframe import Airframe, load_airframe
 from vehicle.kernel import step_many

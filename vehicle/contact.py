@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from powertrain.jit import njit
+from common.jit import njit
 from vehicle.layout import A_IMPACT, A_IMPACT_N, A_ON_GROUND, X_OMEGA, X_POS, X_QUAT, X_VEL
 
 

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from common.jit import njit
 from powertrain.battery import (
     BATTERY_IDEAL,
     open_circuit_voltage,
@@ -29,7 +30,6 @@ from powertrain.battery import (
 from powertrain.bus import bus_voltage
 from powertrain.dcdc import averaged_input_load, converter_duty, rail_load_current, switched_substep
 from powertrain.esc import esc_duty, esc_input_power
-from powertrain.jit import njit
 from powertrain.motor import friction_torque, ideal_motor_torque, rl_exact_step
 from vehicle.contact import resolve_ground_contact
 from vehicle.layout import (

@@ -1,8 +1,9 @@
 """State, parameter and output vector layouts of the physics kernel, declared once.
 
 The compiled kernel works on flat float64 arrays. Each table below is the single declaration of a
-layout: a name, a size and a unit. The integer offsets that the kernel uses are derived from the
-tables, so adding a field means adding one row.
+layout: a name, a size and a unit (the mechanism is ``common.layout``, shared by every flat array
+of the project). The integer offsets that the kernel uses are derived from the tables, so adding a
+field means adding one row.
 
 Frames: world NED (origin at home), body FRD. Quaternions (w, x, y, z), body -> NED.
 Rotor arrays are in PX4 motor order.
@@ -10,18 +11,9 @@ Rotor arrays are in PX4 motor order.
 
 from __future__ import annotations
 
+from common.layout import Layout
+
 N_ROTORS = 4
-
-
-def _offsets(fields: tuple[tuple[str, int, str], ...]) -> dict[str, tuple[int, int]]:
-    offsets: dict[str, tuple[int, int]] = {}
-    start = 0
-    for name, size, _unit in fields:
-        if name in offsets:
-            raise ValueError(f"duplicate layout field {name!r}")
-        offsets[name] = (start, size)
-        start += size
-    return offsets
 
 
 # --- state vector x: integrated quantities -------------------------------------------------------
@@ -51,8 +43,9 @@ STATE_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("energy_converter_loss", 1, "J"),
     ("energy_loads", 1, "J"),  # avionics rail loads
 )
-STATE = _offsets(STATE_FIELDS)
-STATE_SIZE = sum(size for _, size, _ in STATE_FIELDS)
+STATE_LAYOUT = Layout(STATE_FIELDS)
+STATE = STATE_LAYOUT.offsets
+STATE_SIZE = STATE_LAYOUT.size
 
 
 def _s(name: str) -> int:
@@ -135,8 +128,9 @@ PARAM_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("armed", 1, "bool"),
     ("ground_contact", 1, "bool"),
 )
-PARAM = _offsets(PARAM_FIELDS)
-PARAM_SIZE = sum(size for _, size, _ in PARAM_FIELDS)
+PARAM_LAYOUT = Layout(PARAM_FIELDS)
+PARAM = PARAM_LAYOUT.offsets
+PARAM_SIZE = PARAM_LAYOUT.size
 
 
 def _p(name: str) -> int:
@@ -200,8 +194,9 @@ ROTOR_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("torque_quadratic", 1, "N m s^2/rad^2"),  # Q = kq * w^2
     ("spin_inertia", 1, "kg m^2"),  # rotor + propeller about the spin axis
 )
-ROTOR = _offsets(ROTOR_FIELDS)
-ROTOR_SIZE = sum(size for _, size, _ in ROTOR_FIELDS)
+ROTOR_LAYOUT = Layout(ROTOR_FIELDS)
+ROTOR = ROTOR_LAYOUT.offsets
+ROTOR_SIZE = ROTOR_LAYOUT.size
 R_POS = ROTOR["position_frd"][0]
 R_SPIN = ROTOR["spin"][0]
 R_KT1 = ROTOR["thrust_linear"][0]
@@ -233,8 +228,9 @@ AUX_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("brownout_steps", 1, "-"),
     ("throttle", N_ROTORS, "-"),  # commanded throttle 0..1 (input, PX4 order)
 )
-AUX = _offsets(AUX_FIELDS)
-AUX_SIZE = sum(size for _, size, _ in AUX_FIELDS)
+AUX_LAYOUT = Layout(AUX_FIELDS)
+AUX = AUX_LAYOUT.offsets
+AUX_SIZE = AUX_LAYOUT.size
 
 
 def _a(name: str) -> int:

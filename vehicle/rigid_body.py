@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from powertrain.jit import njit
+from common.jit import njit
 
 
 def skew(v: np.ndarray) -> np.ndarray:

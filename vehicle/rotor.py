@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from powertrain.jit import njit
+from common.jit import njit
 
 
 @njit

@@ -21,8 +21,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from common.jit import njit
 from common.schema import FieldSpec, Range, check_value
-from powertrain.jit import njit
 from vehicle.layout import (
     A_ACC,
     A_CUT,

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from powertrain.jit import njit
+from common.jit import njit
 
 STANDARD_GRAVITY = 9.80665  # [m/s^2]
 GRAVITY_NED_M_S2 = (0.0, 0.0, STANDARD_GRAVITY)  # [m/s^2, NED] gravity acceleration (points down)

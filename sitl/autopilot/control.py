@@ -1,7 +1,7 @@
 """The cascaded controllers, compiled: position -> velocity (50 Hz), attitude -> rate -> mixer (250 Hz).
 
 Every function here is written once over floats and numpy arrays and compiled with
-:func:`sitl.autopilot.jit.njit` (plain Python with ``SITL_NO_JIT=1``). Gains and limits come in a
+:func:`common.jit.njit` (plain Python with ``SITL_NO_JIT=1``). Gains and limits come in a
 flat ``g`` array filled from the :class:`~sitl.autopilot.params.ParameterStore` (indices ``G_*``);
 controller memory lives in flat state arrays (indices ``S_*`` / ``P_*``) that the Python side can
 read: the P, I and D terms of every PID are stored after each step (``S_RATE_TERMS``,
@@ -26,64 +26,125 @@ import math
 
 import numpy as np
 
-from sitl.autopilot.jit import njit
+from common.jit import njit
+from common.layout import Layout
 
-# --- gain / limit array g ------------------------------------------------------------------------
-G_ROLL_P = 0
-G_PITCH_P = 1
-G_YAW_P = 2  # already divided by the yaw weight
-G_YAW_W = 3
-G_RATE_MAX = 4  # 3: roll, pitch, yaw [rad/s]
-G_RATE_P = 7  # 3
-G_RATE_I = 10  # 3
-G_RATE_D = 13  # 3
-G_RATE_ILIM = 16  # 3 [rad/s^2]
-G_INERTIA = 19  # 3 [kg m^2]
-G_TMAX = 22  # [N] max thrust per motor
-G_THR_MDL = 23
-G_DTERM_ALPHA = 24  # low-pass coefficient of the rate D term per control step
-G_IDLE = 25
-G_XY_P = 26
-G_Z_P = 27
-G_XY_VEL_P = 28
-G_XY_VEL_I = 29
-G_XY_VEL_D = 30
-G_Z_VEL_P = 31
-G_Z_VEL_I = 32
-G_Z_VEL_D = 33
-G_VEL_XY_MAX = 34  # [m/s] speed limit of the current mode
-G_VEL_UP_MAX = 35
-G_VEL_DN_MAX = 36
-G_TILT_MAX = 37  # [rad]
-G_THR_HOVER = 38
-G_THR_MIN = 39
-G_THR_MAX = 40
-G_GRAVITY = 41
-G_VSCALE = 42  # battery scaling factor applied to motor commands (1 = none)
-G_SIZE = 43
+# --- gain / limit array g ---------------------------------------------------------------------------
+GAINS = Layout(
+    (
+        ("roll_p", 1, "1/s"),
+        ("pitch_p", 1, "1/s"),
+        ("yaw_p", 1, "1/s"),  # already divided by the yaw weight
+        ("yaw_w", 1, "-"),  # PX4 MC_YAW_WEIGHT
+        ("rate_max", 3, "rad/s"),  # roll, pitch, yaw
+        ("rate_p", 3, "1/s"),
+        ("rate_i", 3, "1/s^2"),
+        ("rate_d", 3, "-"),
+        ("rate_ilim", 3, "rad/s^2"),
+        ("inertia", 3, "kg m^2"),
+        ("tmax", 1, "N"),  # max thrust per motor
+        ("thr_mdl", 1, "-"),  # THR_MDL_FAC
+        ("dterm_alpha", 1, "-"),  # low-pass coefficient of the rate D term per control step
+        ("idle", 1, "-"),
+        ("xy_p", 1, "1/s"),
+        ("z_p", 1, "1/s"),
+        ("xy_vel_p", 1, "1/s"),
+        ("xy_vel_i", 1, "1/s^2"),
+        ("xy_vel_d", 1, "-"),
+        ("z_vel_p", 1, "1/s"),
+        ("z_vel_i", 1, "1/s^2"),
+        ("z_vel_d", 1, "-"),
+        ("vel_xy_max", 1, "m/s"),  # speed limit of the current mode
+        ("vel_up_max", 1, "m/s"),
+        ("vel_dn_max", 1, "m/s"),
+        ("tilt_max", 1, "rad"),
+        ("thr_hover", 1, "-"),
+        ("thr_min", 1, "-"),
+        ("thr_max", 1, "-"),
+        ("gravity", 1, "m/s^2"),
+        ("vscale", 1, "-"),  # battery scaling factor applied to motor commands (1 = none)
+    )
+)
+G_ROLL_P = GAINS["roll_p"]
+G_PITCH_P = GAINS["pitch_p"]
+G_YAW_P = GAINS["yaw_p"]
+G_YAW_W = GAINS["yaw_w"]
+G_RATE_MAX = GAINS["rate_max"]
+G_RATE_P = GAINS["rate_p"]
+G_RATE_I = GAINS["rate_i"]
+G_RATE_D = GAINS["rate_d"]
+G_RATE_ILIM = GAINS["rate_ilim"]
+G_INERTIA = GAINS["inertia"]
+G_TMAX = GAINS["tmax"]
+G_THR_MDL = GAINS["thr_mdl"]
+G_DTERM_ALPHA = GAINS["dterm_alpha"]
+G_IDLE = GAINS["idle"]
+G_XY_P = GAINS["xy_p"]
+G_Z_P = GAINS["z_p"]
+G_XY_VEL_P = GAINS["xy_vel_p"]
+G_XY_VEL_I = GAINS["xy_vel_i"]
+G_XY_VEL_D = GAINS["xy_vel_d"]
+G_Z_VEL_P = GAINS["z_vel_p"]
+G_Z_VEL_I = GAINS["z_vel_i"]
+G_Z_VEL_D = GAINS["z_vel_d"]
+G_VEL_XY_MAX = GAINS["vel_xy_max"]
+G_VEL_UP_MAX = GAINS["vel_up_max"]
+G_VEL_DN_MAX = GAINS["vel_dn_max"]
+G_TILT_MAX = GAINS["tilt_max"]
+G_THR_HOVER = GAINS["thr_hover"]
+G_THR_MIN = GAINS["thr_min"]
+G_THR_MAX = GAINS["thr_max"]
+G_GRAVITY = GAINS["gravity"]
+G_VSCALE = GAINS["vscale"]
+G_SIZE = GAINS.size
 
-# --- inner-loop state array ----------------------------------------------------------------------
-S_RATE_INT = 0  # 3 integrators [rad/s^2]
-S_RATE_PREV = 3  # 3 previous measured rate
-S_RATE_DFILT = 6  # 3 filtered derivative of the measurement
-S_RATE_TERMS = 9  # 9: (P, I, D) x (roll, pitch, yaw)
-S_SAT_POS = 18  # 3 mixer saturation flags per axis (positive direction)
-S_SAT_NEG = 21  # 3
-S_RATE_SP = 24  # 3 last rate setpoint
-S_TORQUE = 27  # 3 last torque setpoint [N m]
-S_THRUST_USED = 30  # collective actually delivered after desaturation
-S_INIT = 31
-S_SIZE = 32
+# --- inner-loop state array -------------------------------------------------------------------------
+RATE_STATE = Layout(
+    (
+        ("rate_int", 3, "rad/s^2"),  # integrators
+        ("rate_prev", 3, "rad/s"),  # previous measured rate
+        ("rate_dfilt", 3, "rad/s^2"),  # filtered derivative of the measurement
+        ("rate_terms", 9, "rad/s^2"),  # (P, I, D) x (roll, pitch, yaw)
+        ("sat_pos", 3, "-"),  # mixer saturation flags per axis (positive direction)
+        ("sat_neg", 3, "-"),
+        ("rate_sp", 3, "rad/s"),  # last rate setpoint
+        ("torque", 3, "N m"),  # last torque setpoint
+        ("thrust_used", 1, "-"),  # collective actually delivered after desaturation
+        ("init", 1, "bool"),
+    )
+)
+S_RATE_INT = RATE_STATE["rate_int"]
+S_RATE_PREV = RATE_STATE["rate_prev"]
+S_RATE_DFILT = RATE_STATE["rate_dfilt"]
+S_RATE_TERMS = RATE_STATE["rate_terms"]
+S_SAT_POS = RATE_STATE["sat_pos"]
+S_SAT_NEG = RATE_STATE["sat_neg"]
+S_RATE_SP = RATE_STATE["rate_sp"]
+S_TORQUE = RATE_STATE["torque"]
+S_THRUST_USED = RATE_STATE["thrust_used"]
+S_INIT = RATE_STATE["init"]
+S_SIZE = RATE_STATE.size
 
-# --- outer-loop state array ----------------------------------------------------------------------
-P_VEL_INT = 0  # 3 integrators [m/s^2]
-P_VEL_PREV = 3  # 3 previous measured velocity
-P_VEL_DFILT = 6  # 3 filtered acceleration estimate
-P_VEL_TERMS = 9  # 9: (P, I, D) x (N, E, D)
-P_VEL_SP = 18  # 3 last velocity setpoint
-P_ACC_SP = 21  # 3 last acceleration setpoint
-P_INIT = 24
-P_SIZE = 25
+# --- outer-loop state array -------------------------------------------------------------------------
+POSITION_STATE = Layout(
+    (
+        ("vel_int", 3, "m/s^2"),  # integrators
+        ("vel_prev", 3, "m/s"),  # previous measured velocity
+        ("vel_dfilt", 3, "m/s^2"),  # filtered acceleration estimate
+        ("vel_terms", 9, "m/s^2"),  # (P, I, D) x (N, E, D)
+        ("vel_sp", 3, "m/s"),  # last velocity setpoint
+        ("acc_sp", 3, "m/s^2"),  # last acceleration setpoint
+        ("init", 1, "bool"),
+    )
+)
+P_VEL_INT = POSITION_STATE["vel_int"]
+P_VEL_PREV = POSITION_STATE["vel_prev"]
+P_VEL_DFILT = POSITION_STATE["vel_dfilt"]
+P_VEL_TERMS = POSITION_STATE["vel_terms"]
+P_VEL_SP = POSITION_STATE["vel_sp"]
+P_ACC_SP = POSITION_STATE["acc_sp"]
+P_INIT = POSITION_STATE["init"]
+P_SIZE = POSITION_STATE.size
 
 MIX_BOOST = 0.1  # [-] largest collective increase to keep the lowest motor above 0
 

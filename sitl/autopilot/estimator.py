@@ -19,7 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
-from sitl.autopilot.jit import njit
+from common.jit import njit
 from sitl.autopilot.types import Estimate
 from sitl.messages import (
     HSQ_ATTITUDE_QUATERNION,

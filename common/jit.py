@@ -3,7 +3,9 @@
 Every model function is written once as plain Python over floats and numpy arrays and decorated
 with :func:`njit`. With numba installed it is compiled (cached on disk); with ``SITL_NO_JIT=1`` in
 the environment, or without numba, the very same function runs as ordinary Python (slow, but
-handy for debugging and coverage).
+handy for debugging and coverage). The physics (``vehicle``, ``powertrain``), the message builders
+and the autopilot's controllers all use this switch, so one environment variable turns all of
+them off together.
 """
 
 from __future__ import annotations
