@@ -12,15 +12,19 @@ One :meth:`Px4Backend.on_tick` per HIL_SENSOR period (250 Hz: 4 ms, i.e. 4 physi
    = sim time, ``fields_updated`` whole groups of the sensors with a new sample), HIL_GPS when the GPS
    has a new fix, HIL_STATE_QUATERNION when PX4 asked for it and it is due, all in one TCP write,
    built by :mod:`sitl.messages` (the same builders as the embedded autopilot) and packed by
-   :mod:`bridges.mavlink.codec`; BATTERY_STATUS of the simulated pack goes to PX4's ordinary MAVLink
-   UDP port as a separate component (compid 180) when the battery monitor has a new sample;
+   :mod:`bridges.mavlink.codec`; BATTERY_STATUS of the simulated pack (compid 180, its remaining
+   charge from the load-aware :class:`~vehicle.fuel_gauge.FuelGauge`) goes to PX4's onboard payload
+   MAVLink link when the battery monitor has a new sample (:mod:`bridges.px4.payload_link` says why
+   that link, and which PX4 parameters the bridge sets over it);
 3. **free-run** until PX4's first HIL_ACTUATOR_CONTROLS: the tick is paced to real time and does not
    wait; then **lockstep**: the tick blocks until PX4's HIL_ACTUATOR_CONTROLS for this sensor time
    has arrived (``time_usec`` ≥ the sensor time), so the physics (stepped by the scheduler after the
    tick) never runs ahead of PX4. (Answers to sensors sent while free-running arrive late and are
    applied but do not count. Should a PX4 answer with times that never reach the sensor time, the
    backend falls back, after ``answer_grace_s``, to "the next actuator message answers", and logs
-   it.) Optional ``speed_factor`` pacing for watching in real time.
+   it.) ``speed_factor`` paces the lockstep (``sitl run`` runs at real time by default, as Gazebo
+   does, because PX4's link timeouts run in wall time; start PX4 with ``PX4_SIM_SPEED_FACTOR`` equal
+   to it).
 
 The runner applies :meth:`actuator_command` after each tick: ``controls[0..3]`` in PX4 ``none_iris``
 order (0 front-right CCW, 1 rear-left CCW, 2 front-left CW, 3 rear-right CW), which is the order of
@@ -40,7 +44,8 @@ carries one sensor period.
 
 from __future__ import annotations
 
-import errno
+import dataclasses
+import math
 import select
 import socket
 import sys
@@ -53,6 +58,11 @@ from pymavlink.dialects.v20 import common as mavlink2
 from bridges.logs.columnar import FlightState
 from bridges.mavlink.codec import actuator_controls_from_payload, encode, new_link
 from bridges.px4.frames import FrameSplitter, SplitterStats
+from bridges.px4.payload_link import (
+    PX4_PAYLOAD_LOCAL_BASE_PORT,
+    PX4_PAYLOAD_REMOTE_BASE_PORT,
+    Px4PayloadLink,
+)
 from sitl.clock import Pacer
 from sitl.messages import (
     HilActuatorControls,
@@ -63,7 +73,6 @@ from sitl.messages import (
 )
 
 SIM_TCP_BASE_PORT = 4560  # PX4 simulator_mavlink connects to 4560 + instance
-PX4_ONBOARD_UDP_BASE_PORT = 14580  # PX4's onboard MAVLink link listens on 14580 + instance
 PX4_BASE_SYSID = 1  # PX4 SITL instance i has MAV_SYS_ID 1 + i
 MAV_COMP_ID_BATTERY = 180
 SIM_COMPID = mavlink2.MAV_COMP_ID_IMU  # source component of our frames on the TCP link (PX4 ignores it)
@@ -100,9 +109,10 @@ class Px4Config:
     sensor_rate_hz: int = 250  # HIL_SENSOR rate = lockstep step (PX4 expects 250 Hz, IMU_INTEG_RATE)
     speed_factor: float | None = None  # lockstep pacing (sim s per wall s); None = as fast as PX4 answers
     freerun_speed: float = 1.0  # pacing of the free-run phase before PX4's first actuator message
-    battery: bool = True  # send BATTERY_STATUS of the simulated pack to PX4 (set SIM_BAT_ENABLE 0)
+    battery: bool = True  # send BATTERY_STATUS of the simulated pack to PX4's payload link
     battery_host: str = "127.0.0.1"
-    battery_port: int | None = None  # None -> 14580 + instance
+    battery_port: int | None = None  # PX4's payload link; None -> 14280 + instance
+    battery_local_port: int | None = None  # our end of it; None -> 14030 + instance (PX4's -o)
     px4_sysid: int | None = None  # None -> 1 + instance (PX4's MAV_SYS_ID)
     heartbeat_wait_s: float = 2.0  # after accept, wait this long for PX4's HEARTBEAT before sending
     stall_log_s: float = 5.0  # log when PX4 has not answered for this long (then keep waiting)
@@ -111,7 +121,7 @@ class Px4Config:
     def __post_init__(self) -> None:
         if not 0 <= self.instance <= 255:
             raise ValueError(f"PX4 instance must be 0..255, got {self.instance}")
-        for name in ("port", "battery_port"):
+        for name in ("port", "battery_port", "battery_local_port"):
             v = getattr(self, name)
             if v is not None and not 0 <= v <= 65535:
                 raise ValueError(f"{name} must be 0..65535, got {v}")
@@ -130,7 +140,25 @@ class Px4Config:
 
     @property
     def udp_port(self) -> int:
-        return PX4_ONBOARD_UDP_BASE_PORT + self.instance if self.battery_port is None else self.battery_port
+        """PX4's onboard payload link port the battery goes to."""
+        return PX4_PAYLOAD_LOCAL_BASE_PORT + self.instance if self.battery_port is None else self.battery_port
+
+    @property
+    def udp_local_port(self) -> int:
+        """Our end of the payload link: PX4's configured remote port for it."""
+        if self.battery_local_port is None:
+            return PX4_PAYLOAD_REMOTE_BASE_PORT + self.instance
+        return self.battery_local_port
+
+    def px4_command(self) -> str:
+        """The shell line that starts the matching PX4 SITL from PX4's build folder."""
+        env = "PX4_SIM_MODEL=none_iris"
+        if self.battery:
+            env += " PX4_PARAM_SIM_BAT_ENABLE=0"
+        if self.speed_factor is not None and self.speed_factor != 1.0:
+            env += f" PX4_SIM_SPEED_FACTOR={self.speed_factor:g}"
+        inst = f" -i {self.instance}" if self.instance else ""
+        return f"{env} bin/px4{inst}"
 
     @property
     def sysid(self) -> int:
@@ -178,11 +206,11 @@ class Px4Backend:
         self.stats.frames = self._splitter.stats
         cfg = self.config
         self._link = new_link(cfg.sysid, SIM_COMPID)  # our frames on the TCP link
-        self._battery_link = new_link(cfg.sysid, MAV_COMP_ID_BATTERY)
         self._listener: socket.socket | None = None
         self._conn: socket.socket | None = None
         self._poller: Any = None
-        self._udp: socket.socket | None = None
+        self.payload: Px4PayloadLink | None = None  # the battery's link (open after start)
+        self._gauge: Any = None  # vehicle.fuel_gauge.FuelGauge of the simulated pack (first tick)
         self._command: HilActuatorControls | None = None
         self._lockstep = False
         self._answered = False  # the answer for the last sent sensor time has arrived
@@ -209,7 +237,7 @@ class Px4Backend:
         return self.config.host, self.config.tcp_port
 
     def start(self) -> None:
-        """Open the TCP server (and the battery UDP socket) and say how to start PX4."""
+        """Open the TCP server (and the battery's UDP link) and say how to start PX4."""
         cfg = self.config
         lst = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         lst.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -221,27 +249,40 @@ class Px4Backend:
         lst.listen(1)
         self._listener = lst
         if cfg.battery:
-            self._udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            link = Px4PayloadLink(
+                cfg.sysid, MAV_COMP_ID_BATTERY, cfg.udp_local_port, cfg.udp_port, cfg.battery_host, self.log
+            )
+            try:
+                link.open()
+            except OSError as exc:
+                self.stop()
+                raise OSError(
+                    exc.errno,
+                    f"cannot bind UDP {cfg.battery_host}:{cfg.udp_local_port} for the battery link to PX4 "
+                    f"({exc.strerror}); is another simulator for instance {cfg.instance} running?",
+                ) from exc
+            self.payload = link
         host, port = self.address
-        inst = f" -i {cfg.instance}" if cfg.instance else ""
         battery = (
-            f"; battery to UDP {cfg.battery_host}:{cfg.udp_port} as {cfg.sysid}/{MAV_COMP_ID_BATTERY}, "
-            "so set 'param set SIM_BAT_ENABLE 0' in PX4"
-            if cfg.battery
+            f"; battery as {cfg.sysid}/{MAV_COMP_ID_BATTERY} on PX4's payload link (UDP "
+            f"{cfg.battery_host}:{self.payload.port} -> {cfg.udp_port})"
+            if self.payload is not None
             else ""
         )
+        speed = "unpaced" if cfg.speed_factor is None else f"{cfg.speed_factor:g}x real time"
         self.log(
-            f"px4: waiting for PX4 on tcp://{host}:{port}: start it with 'make px4_sitl none_iris' "
-            f"or 'PX4_SIM_MODEL=none_iris bin/px4{inst}' from PX4's build folder{battery}"
+            f"px4: waiting for PX4 on tcp://{host}:{port} (lockstep at {speed}{battery}); start it from "
+            f"PX4's build folder with: {cfg.px4_command()}"
         )
 
     def stop(self) -> None:
         """Close every socket (idempotent)."""
         self._close_conn()
-        for s in (self._listener, self._udp):
-            if s is not None:
-                s.close()
-        self._listener = self._udp = None
+        if self._listener is not None:
+            self._listener.close()
+        if self.payload is not None:
+            self.payload.close()
+        self._listener = self.payload = None
 
     def reset(self) -> None:
         """Back to the state after :meth:`start`: peer dropped, command forgotten, free-run again."""
@@ -511,15 +552,33 @@ class Px4Backend:
         self._answered = False
         self._stale_since_send = 0
         self._send(out)
-        if self._udp is not None and sample.battery_new:
-            bat = build_battery_status(sample)
-            if bat is not None:
-                try:
-                    frame = self._logged(encode(self._battery_link, bat))
-                    self._udp.sendto(frame, (self.config.battery_host, self.config.udp_port))
-                    st.battery_status_sent += 1
-                except OSError as exc:
-                    if exc.errno not in (errno.ECONNREFUSED, errno.EAGAIN):
-                        raise
+        if self.payload is not None and sample.battery_new:
+            self._send_battery(time_us, sample, sim)
         for tap in self.sample_taps:
             tap(time_us, sample, sim)
+
+    def _send_battery(self, time_us: int, sample: Any, sim: Any) -> None:
+        """BATTERY_STATUS of the pack to PX4's payload link, as PX4 v1.16 reads it (10 Hz)."""
+        link = self.payload
+        assert link is not None
+        link.poll(time_us)
+        bat = build_battery_status(sample)
+        if bat is None:
+            return
+        if self._gauge is None:
+            from vehicle.fuel_gauge import FuelGauge
+
+            self._gauge = FuelGauge(sim.p, sim.ocv_soc, sim.ocv_v)
+        gauge = self._gauge
+        pct = gauge.update(time_us, sample.battery_consumed_mah * 3.6, sample.battery_current_a)
+        t_left = gauge.time_remaining_s(pct)
+        temp = sample.battery_temperature_c
+        bat = dataclasses.replace(
+            bat,
+            battery_remaining=round(pct) if math.isfinite(pct) else -1,
+            time_remaining=round(t_left) if math.isfinite(t_left) else 0,
+            # PX4 v1.16 takes this cdegC field as degC (see bridges.px4.payload_link)
+            temperature=round(temp) if math.isfinite(temp) else bat.temperature,
+        )
+        if link.send(self._logged(encode(link.mavlink, bat))):
+            self.stats.battery_status_sent += 1

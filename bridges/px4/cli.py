@@ -21,7 +21,7 @@ def add_px4_arguments(run: argparse.ArgumentParser) -> None:
             type=int,
             default=0,
             metavar="N",
-            help="vehicle instance N (PX4's -i N: TCP 4560+N, UDP 14580+N, sysid 1+N)",
+            help="vehicle instance N (PX4's -i N: TCP 4560+N, payload UDP 14030+N -> 14280+N, sysid 1+N)",
         )
     g.add_argument("--px4-host", default="127.0.0.1", metavar="ADDR", help="TCP bind address (127.0.0.1)")
     g.add_argument(
@@ -31,14 +31,15 @@ def add_px4_arguments(run: argparse.ArgumentParser) -> None:
         "--speed-factor",
         type=float,
         metavar="F",
-        help="pace the lockstep at F x real time (default: as fast as PX4 answers)",
+        help="pace the lockstep at F x real time (default 1, as Gazebo; start PX4 with the "
+        "PX4_SIM_SPEED_FACTOR=F the simulator prints)",
     )
     g.add_argument(
         "--px4-battery",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="send the simulated pack's BATTERY_STATUS to PX4 (UDP 14580+N, compid 180); "
-        "in PX4: param set SIM_BAT_ENABLE 0 (default: on)",
+        help="send the simulated pack's BATTERY_STATUS to PX4's onboard payload link (UDP 14030+N -> "
+        "14280+N, compid 180) and set the PX4 parameters that needs over it (default: on)",
     )
     g.add_argument("--px4-sysid", type=int, metavar="ID", help="PX4's MAV_SYS_ID (default 1+N)")
 
@@ -47,7 +48,9 @@ def backend_from_args(args: argparse.Namespace, scenario: Any) -> Any:
     """The :class:`~bridges.px4.Px4Backend` the options describe.
 
     Lockstep pacing: ``--speed-factor``, else ``--realtime`` / ``--speedup N``, else the scenario's
-    [clock]. The runner's own pacer must then be off (the backend paces, free-run included).
+    [clock] when it is paced, else real time (PX4's link timeouts run in wall time, so an unpaced
+    lockstep makes its links flap). The runner's own pacer must then be off (the backend paces,
+    free-run included).
     """
     from bridges.px4.backend import Px4Backend, Px4Config
     from sitl.clock import speed_factor
@@ -59,6 +62,10 @@ def backend_from_args(args: argparse.Namespace, scenario: Any) -> Any:
         speed = args.speedup
     if speed is None:
         speed = speed_factor(scenario.clock.mode, scenario.clock.speedup)
+    if speed is None:
+        speed = 1.0
+    if not (speed > 0.0 and speed < float("inf")):
+        raise SystemExit(f"sitl run: error: --speed-factor must be a finite number > 0, got {speed}")
     return Px4Backend(
         Px4Config(
             instance=args.instance or 0,
