@@ -91,11 +91,16 @@ def armed(controls4):
 
 # ---------------------------------------------------------------------------------------------------
 def test_config_ports_follow_the_px4_instance():
-    assert Px4Config().tcp_port == 4560 and Px4Config().udp_port == 14580 and Px4Config().sysid == 1
+    c = Px4Config()
+    assert (c.tcp_port, c.udp_port, c.udp_local_port, c.sysid) == (4560, 14280, 14030, 1)
     c = Px4Config(instance=3)
-    assert (c.tcp_port, c.udp_port, c.sysid) == (4563, 14583, 4)
-    c = Px4Config(instance=3, port=5000, battery_port=15000, px4_sysid=9)
-    assert (c.tcp_port, c.udp_port, c.sysid) == (5000, 15000, 9)
+    assert (c.tcp_port, c.udp_port, c.udp_local_port, c.sysid) == (4563, 14283, 14033, 4)
+    c = Px4Config(instance=3, port=5000, battery_port=15000, battery_local_port=15001, px4_sysid=9)
+    assert (c.tcp_port, c.udp_port, c.udp_local_port, c.sysid) == (5000, 15000, 15001, 9)
+    assert Px4Config(instance=2, speed_factor=5.0).px4_command() == (
+        "PX4_SIM_MODEL=none_iris PX4_PARAM_SIM_BAT_ENABLE=0 PX4_SIM_SPEED_FACTOR=5 bin/px4 -i 2"
+    )
+    assert Px4Config(battery=False, speed_factor=1.0).px4_command() == "PX4_SIM_MODEL=none_iris bin/px4"
     with pytest.raises(ValueError):
         Px4Config(instance=-1)
 
@@ -323,7 +328,7 @@ def test_battery_status_reaches_udp_with_the_pack_values():
     udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     udp.bind(("127.0.0.1", 0))
     udp.settimeout(5.0)
-    rig = Rig(1.0, battery=True, battery_port=udp.getsockname()[1])
+    rig = Rig(1.0, battery=True, battery_port=udp.getsockname()[1], battery_local_port=0)
     si = rig.standin()
     si.start()
     rig.join()
@@ -348,15 +353,17 @@ def test_battery_status_reaches_udp_with_the_pack_values():
     assert sum(cells) / 1000.0 == pytest.approx(truth.battery_voltage_v, abs=0.05)
     assert last.current_battery / 100.0 == pytest.approx(truth.battery_current_a, abs=0.25)
     assert last.battery_remaining == 100 and 0 <= last.current_consumed < 5
+    # PX4 v1.16 reads this cdegC field as degC (its streamed value was -121 degC for 2500 cdegC)
+    assert last.temperature == 25
 
 
 def test_instance_numbering_matches_px4_minus_i():
     inst = 40 + random.randrange(150)
     udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        udp.bind(("127.0.0.1", 14580 + inst))
+        udp.bind(("127.0.0.1", 14280 + inst))
     except OSError:
-        pytest.skip(f"UDP {14580 + inst} in use")
+        pytest.skip(f"UDP {14280 + inst} in use")
     try:
         rig = Rig(0.2, instance=inst, port=None, battery=True)
     except OSError:
@@ -367,10 +374,11 @@ def test_instance_numbering_matches_px4_minus_i():
     si.start()
     rig.join()
     si.join()
-    data = udp.recv(4096)
+    data, sender = udp.recvfrom(4096)
     udp.close()
     m = new_link(255, 0).parse_buffer(data)[0]
     assert m.get_type() == "BATTERY_STATUS" and m.get_srcSystem() == 1 + inst
+    assert sender == ("127.0.0.1", 14030 + inst)  # PX4's payload link -o port: the partner it expects
 
 
 def test_cli_run_autopilot_px4():
@@ -399,8 +407,9 @@ def test_cli_run_autopilot_px4():
 
 
 def test_sockets_open_in_start_and_reset_drops_the_peer():
-    backend = Px4Backend(Px4Config(port=0, battery=True, battery_port=9), log=lambda _s: None)
-    assert backend._listener is None and backend._udp is None  # nothing opened in __init__
+    cfg = Px4Config(port=0, battery=True, battery_port=9, battery_local_port=0)
+    backend = Px4Backend(cfg, log=lambda _s: None)
+    assert backend._listener is None and backend.payload is None  # nothing opened in __init__
     backend.start()
     try:
         sim = Simulation(ground_scenario(1.0))

@@ -150,15 +150,19 @@ class Px4Config:
             return PX4_PAYLOAD_REMOTE_BASE_PORT + self.instance
         return self.battery_local_port
 
+    def px4_environment(self) -> str:
+        """The PX4 environment variables of this run (battery parameter, speed factor), shell syntax."""
+        env = []
+        if self.battery:
+            env.append("PX4_PARAM_SIM_BAT_ENABLE=0")
+        if self.speed_factor is not None and self.speed_factor != 1.0:
+            env.append(f"PX4_SIM_SPEED_FACTOR={self.speed_factor:g}")
+        return " ".join(env)
+
     def px4_command(self) -> str:
         """The shell line that starts the matching PX4 SITL from PX4's build folder."""
-        env = "PX4_SIM_MODEL=none_iris"
-        if self.battery:
-            env += " PX4_PARAM_SIM_BAT_ENABLE=0"
-        if self.speed_factor is not None and self.speed_factor != 1.0:
-            env += f" PX4_SIM_SPEED_FACTOR={self.speed_factor:g}"
         inst = f" -i {self.instance}" if self.instance else ""
-        return f"{env} bin/px4{inst}"
+        return " ".join(("PX4_SIM_MODEL=none_iris", self.px4_environment())).strip() + f" bin/px4{inst}"
 
     @property
     def sysid(self) -> int:
@@ -270,9 +274,11 @@ class Px4Backend:
             else ""
         )
         speed = "unpaced" if cfg.speed_factor is None else f"{cfg.speed_factor:g}x real time"
+        make = f"{cfg.px4_environment()} make px4_sitl none_iris".strip()
         self.log(
             f"px4: waiting for PX4 on tcp://{host}:{port} (lockstep at {speed}{battery}); start it from "
             f"PX4's build folder with: {cfg.px4_command()}"
+            + (f"  (or from PX4's source tree: {make})" if not cfg.instance else "")
         )
 
     def stop(self) -> None:

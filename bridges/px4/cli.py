@@ -6,10 +6,22 @@ Importing this module is cheap (no pymavlink); :func:`backend_from_args` imports
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 # `sitl run --autopilot px4` without --duration runs until Ctrl-C (the scenario's longest duration)
 PX4_RUN_DURATION_S = 86400.0
+
+
+def speed_factor_arg(text: str) -> float:
+    """``--speed-factor`` value: a finite number > 0 (argparse reports anything else, exit 2)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
 
 
 def add_px4_arguments(run: argparse.ArgumentParser) -> None:
@@ -29,7 +41,7 @@ def add_px4_arguments(run: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--speed-factor",
-        type=float,
+        type=speed_factor_arg,
         metavar="F",
         help="pace the lockstep at F x real time (default 1, as Gazebo; start PX4 with the "
         "PX4_SIM_SPEED_FACTOR=F the simulator prints)",
@@ -64,8 +76,6 @@ def backend_from_args(args: argparse.Namespace, scenario: Any) -> Any:
         speed = speed_factor(scenario.clock.mode, scenario.clock.speedup)
     if speed is None:
         speed = 1.0
-    if not (speed > 0.0 and speed < float("inf")):
-        raise SystemExit(f"sitl run: error: --speed-factor must be a finite number > 0, got {speed}")
     return Px4Backend(
         Px4Config(
             instance=args.instance or 0,

@@ -222,7 +222,5 @@ class Px4PayloadLink:
             0,
             len(data),
             list(data.ljust(70, b"\0")),
-            self.sysid,
-            PX4_COMPID,
-        )
+        )  # no target extension in this dialect: PX4 takes target 0 as "any" (handle_message_serial_control)
         self.send(self.pack(msg))
