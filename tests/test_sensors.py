@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
+from vehicle.geomag import px4_wmm_field
 from vehicle.sensors import SensorParams, SensorSample, SensorSuite
 from vehicle.truth import GroundTruth
 from vehicle.world import (
@@ -23,9 +25,13 @@ NOISELESS = SensorParams(
     accel_bias_std_m_s2=0.0,
     gyro_bias_std_rad_s=0.0,
     mag_noise_gauss=0.0,
+    mag_bias_gauss=0.0,
     baro_noise_pa=0.0,
+    baro_bias_pa=0.0,
     gps_horizontal_noise_m=0.0,
     gps_vertical_noise_m=0.0,
+    gps_horizontal_bias_m=0.0,
+    gps_vertical_bias_m=0.0,
     gps_velocity_noise_m_s=0.0,
     battery_voltage_noise_v=0.0,
     battery_current_noise_a=0.0,
@@ -119,7 +125,10 @@ def test_gyro_is_body_rates_plus_bias() -> None:
 
 
 def test_magnetometer_rotates_with_yaw() -> None:
-    field = magnetic_field_ned_gauss(GeodeticOrigin().lat_deg, GeodeticOrigin().lon_deg)
+    home = GeodeticOrigin()
+    field = px4_wmm_field(home.lat_deg, home.lon_deg).ned_gauss()  # the suite's default: WMM at home
+    # the world module's constant field for the PX4 home is that lookup, rounded
+    np.testing.assert_allclose(field, magnetic_field_ned_gauss(home.lat_deg, home.lon_deg), atol=2e-6)
     level = suite(NOISELESS).sample(make_truth(0)).mag_frd_gauss
     np.testing.assert_allclose(level, field, atol=1e-12)
     yawed = suite(NOISELESS).sample(make_truth(0, quaternion_wxyz=yaw_quaternion(math.pi / 2))).mag_frd_gauss
@@ -150,18 +159,52 @@ def test_barometer_and_gps_from_position() -> None:
     assert west.gps_cog_deg == pytest.approx(270.0)
 
 
-def test_gps_noise_has_configured_spread() -> None:
-    s = suite(seed=5)
-    lat_m = []
-    alt = []
+def _gps_track(params: SensorParams, seconds: int, seed: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """North and down GPS positions [m] of a vehicle at rest at home, one per 10 Hz reading."""
+    s = suite(params, seed=seed)
     origin = GeodeticOrigin()
-    for t in range(0, 200_000_000, 100_000):  # 2000 GPS readings
+    north, down = [], []
+    for t in range(0, seconds * 1_000_000, 100_000):
         sample = s.sample(make_truth(t))
         ned = origin.geodetic_to_ned(sample.gps_lat_deg, sample.gps_lon_deg, sample.gps_alt_m)
-        lat_m.append(ned[0])
-        alt.append(ned[2])
-    assert np.std(lat_m) == pytest.approx(0.3, rel=0.1)
-    assert np.std(alt) == pytest.approx(0.5, rel=0.1)
+        north.append(ned[0])
+        down.append(ned[2])
+    return np.array(north), np.array(down)
+
+
+def test_gps_white_noise_has_configured_spread() -> None:
+    no_bias = dataclasses.replace(DEFAULTS, gps_horizontal_bias_m=0.0, gps_vertical_bias_m=0.0)
+    north, down = _gps_track(no_bias, 200)  # 2000 readings
+    assert np.std(north) == pytest.approx(DEFAULTS.gps_horizontal_noise_m, rel=0.1)
+    assert np.std(down) == pytest.approx(DEFAULTS.gps_vertical_noise_m, rel=0.1)
+
+
+def test_gps_bias_is_first_order_gauss_markov() -> None:
+    """With the white noise off the reading is the bias: b[k+1] - phi b[k] must be white with std
+    sigma sqrt(1 - phi^2), phi = exp(-T / tau) (T 0.1 s, tau 60 s), and not correlated with b[k]."""
+    bias_only = dataclasses.replace(DEFAULTS, gps_horizontal_noise_m=0.0, gps_vertical_noise_m=0.0)
+    north, down = _gps_track(bias_only, 600)
+    phi = math.exp(-0.1 / DEFAULTS.gps_bias_tau_s)
+    for track, sigma in ((north, DEFAULTS.gps_horizontal_bias_m), (down, DEFAULTS.gps_vertical_bias_m)):
+        assert track[0] == pytest.approx(phi * 0.0, abs=sigma * math.sqrt(1 - phi * phi) * 5)  # starts at 0
+        innovation = track[1:] - phi * track[:-1]
+        assert np.std(innovation) == pytest.approx(sigma * math.sqrt(1.0 - phi * phi), rel=0.05)
+        assert abs(np.corrcoef(innovation, track[:-1])[0, 1]) < 0.05
+
+
+def test_gps_drift_rate_passes_ekf2_preflight_check() -> None:
+    """EKF2 (gps_checks.cpp) low-passes the GPS position derivative over 10 s while landed and fails
+    its preflight check above EKF2_REQ_HDRIFT 0.1 m/s / EKF2_REQ_VDRIFT 0.2 m/s: the defaults stay
+    under that for 10 minutes at rest (white noise of 0.3 m alone reads as ~0.3 m/s)."""
+    north, down = _gps_track(DEFAULTS, 600, seed=11)
+    alpha = 0.1 / 10.0
+    rate_n = rate_d = worst_h = worst_v = 0.0
+    for k in range(1, len(north)):
+        rate_n += alpha * ((north[k] - north[k - 1]) / 0.1 - rate_n)
+        rate_d += alpha * ((down[k] - down[k - 1]) / 0.1 - rate_d)
+        if k > 100:  # after the filter's own 10 s
+            worst_h, worst_v = max(worst_h, abs(rate_n)), max(worst_v, abs(rate_d))
+    assert worst_h < 0.1 and worst_v < 0.2
 
 
 def count_new(times: range, params: SensorParams = DEFAULTS) -> dict[str, int]:

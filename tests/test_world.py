@@ -89,10 +89,10 @@ def test_origin_rejects_poles() -> None:
 def test_magnetic_field_at_px4_home() -> None:
     b = magnetic_field_ned_gauss(HOME_LAT_DEG, HOME_LON_DEG)
     horizontal = math.hypot(b[0], b[1])
-    # PX4 WMM table at the PX4 home: dec 3.27 deg, inc 63.14 deg, 0.482 gauss
-    assert np.linalg.norm(b) == pytest.approx(0.482, abs=0.002)
-    assert math.degrees(math.atan2(b[2], horizontal)) == pytest.approx(63.14, abs=0.05)
-    assert math.degrees(math.atan2(b[1], b[0])) == pytest.approx(3.27, abs=0.05)
+    # PX4 v1.16 WMM table at the PX4 home: dec 3.405 deg, inc 63.157 deg, 0.4824 gauss
+    assert np.linalg.norm(b) == pytest.approx(0.4824, abs=0.0005)
+    assert math.degrees(math.atan2(b[2], horizontal)) == pytest.approx(63.157, abs=0.01)
+    assert math.degrees(math.atan2(b[1], b[0])) == pytest.approx(3.405, abs=0.01)
     assert b[0] > 0 and b[1] > 0 and b[2] > 0  # north, slightly east, pointing down
 
 

@@ -4,9 +4,20 @@
 :class:`SensorSample` (SI units). Which sensors produce a new reading is decided by integer time only:
 a sensor with rate r [Hz] fires when ``truth.time_us`` enters a new multiple of ``1_000_000 // r`` µs
 (so the first call always fires every sensor, e.g. at t = 0). Between readings a sensor's values are
-held. All randomness (constant biases drawn once at construction, white noise per reading) comes from
-the ``numpy.random.Generator`` given to the suite, so the same seed and truth sequence give identical
-samples. The model itself is one compiled function, :func:`sense`, over flat arrays (layouts ``TV_*``,
+held. All randomness (constant IMU biases drawn once at construction, white noise per reading, the
+Gauss-Markov biases of GPS, baro and magnetometer) comes from the ``numpy.random.Generator`` given to
+the suite, so the same seed and truth sequence give identical samples.
+
+GPS position, baro pressure and the magnetometer carry, besides white noise, a slowly wandering bias:
+a first-order Gauss-Markov process (a random walk pulled back to zero with time constant tau), as
+PX4's Gazebo sensor plugins model them (``gazebo_gps_plugin``: bias random walk with a 60 s
+correlation time; ``gazebo_magnetometer_plugin``: Maybeck's exact discretisation). Per reading of
+period T: ``b <- phi b + sigma sqrt(1 - phi^2) w`` with ``phi = exp(-T / tau)``, so ``sigma`` is the
+bias's stationary std dev (it starts at 0). A real receiver's position error is such a slow bias
+with little white noise on top; white noise of 0.3 m at 10 Hz instead reads to EKF2 as ~0.3 m/s of
+drift and fails its preflight GPS drift check.
+
+The model itself is one compiled function, :func:`sense`, over flat arrays (layouts ``TV_*``,
 ``SV_*``, ``SS_*`` below); ``SensorSuite.sample_state`` feeds it straight from the physics kernel's
 arrays, and the white noise is drawn from the Generator in blocks (the same sequence of normals as
 drawing them one reading at a time).
@@ -23,6 +34,7 @@ import numpy as np
 
 from common.jit import njit
 from common.schema import FieldSpec, Range, check_value
+from vehicle.geomag import px4_wmm_field
 from vehicle.layout import (
     A_ACC,
     A_CUT,
@@ -117,9 +129,13 @@ SS_MAG_NED = 20  # 3 [gauss, NED] Earth field
 SS_SIGMA = 23  # 9 noise std devs: accel, gyro, mag, baro, gps h, gps v, gps vel, battery v, battery i
 SS_ORIGIN = 32  # 5 lat0 [deg], lon0 [deg], alt0 [m], M [m/rad], N cos lat0 [m/rad]
 SS_NOISE_POS = 37  # next unused standard normal in the noise block
-SS_SIZE = 38
+SS_GPS_BIAS = 38  # 3 [m, NED] Gauss-Markov position bias
+SS_BARO_BIAS = 41  # [Pa]
+SS_MAG_BIAS = 42  # 3 [gauss, FRD]
+SS_GM = 45  # 7 per-reading Gauss-Markov factors: phi gps, q gps h, q gps v, phi baro, q baro, phi mag, q mag
+SS_SIZE = 52
 IMU, MAG, BARO, GPS, BATTERY = 0, 1, 2, 3, 4
-NOISE_PER_SAMPLE = 18  # most standard normals one sample can use (6 + 3 + 1 + 6 + 2)
+NOISE_PER_SAMPLE = 25  # most standard normals one sample can use (6 + 3+3 + 1+1 + 6+3 + 2)
 NOISE_BLOCK = 4096  # standard normals drawn from the Generator at a time
 
 
@@ -137,9 +153,16 @@ class SensorParams:
     accel_bias_std_m_s2: float = 0.02  # [m/s^2] std dev of the constant per-run bias, each axis
     gyro_bias_std_rad_s: float = 0.001  # [rad/s] std dev of the constant per-run bias, each axis
     mag_noise_gauss: float = 0.005  # [gauss] white-noise std dev per reading, each axis
+    mag_bias_gauss: float = 0.002  # [gauss] Gauss-Markov bias stationary std dev, each axis
+    mag_bias_tau_s: float = 600.0  # [s] its correlation time (gazebo_magnetometer_plugin: 600 s)
     baro_noise_pa: float = 3.0  # [Pa] white-noise std dev per reading (~0.25 m)
-    gps_horizontal_noise_m: float = 0.3  # [m] position noise std dev, north and east each
-    gps_vertical_noise_m: float = 0.5  # [m] position noise std dev, down
+    baro_bias_pa: float = 6.0  # [Pa] Gauss-Markov bias stationary std dev (~0.5 m)
+    baro_bias_tau_s: float = 120.0  # [s] its correlation time (estimate: weather and thermal drift)
+    gps_horizontal_noise_m: float = 0.02  # [m] white position noise std dev, north and east each
+    gps_vertical_noise_m: float = 0.04  # [m] white position noise std dev, down
+    gps_horizontal_bias_m: float = 0.4  # [m] Gauss-Markov position bias stationary std dev, N and E
+    gps_vertical_bias_m: float = 0.6  # [m] the same, down
+    gps_bias_tau_s: float = 60.0  # [s] its correlation time (gazebo_gps_plugin gps_corellation_time)
     gps_velocity_noise_m_s: float = 0.05  # [m/s] velocity noise std dev, each NED axis
     gps_eph_m: float = 0.8  # [m] reported horizontal accuracy (HIL_GPS eph, which PX4 reads as cm)
     gps_epv_m: float = 1.2  # [m] reported vertical accuracy (HIL_GPS epv)
@@ -168,6 +191,7 @@ class SensorParams:
 # unit of a SensorParams field from its name's suffix (longest first)
 _UNIT_SUFFIXES = (
     ("_rate_hz", "Hz"),
+    ("_tau_s", "s"),
     ("_m_s2", "m/s^2"),
     ("_rad_s", "rad/s"),
     ("_m_s", "m/s"),
@@ -191,6 +215,8 @@ def sensor_rows() -> tuple[FieldSpec, ...]:
             rng, kind = Range(1, _MAX_RATE_HZ), "int"
         elif f.name in _COUNT_LIMITS:
             rng, kind = Range(0, _COUNT_LIMITS[f.name]), "int"
+        elif f.name.endswith("_tau_s"):  # a Gauss-Markov correlation time
+            rng, kind = Range(0.0, lo_open=True), "float"
         else:
             rng, kind = Range(0.0), "float"
         rows.append(FieldSpec(f.name, kind, None, rng, unit=unit, description=f"sensor {f.name}"))
@@ -247,6 +273,26 @@ class SensorSample:
     truth_ind_airspeed_m_s: float  # [m/s] TAS sqrt(rho / rho0)
 
 
+def gauss_markov_factors(p: SensorParams) -> tuple[float, ...]:
+    """Per-reading factors (phi, q) of the GPS, baro and magnetometer Gauss-Markov biases.
+
+    ``phi = exp(-T / tau)`` and ``q = sigma sqrt(1 - phi^2)`` for the sensor period T [s], so that
+    ``b <- phi b + q w`` (w standard normal) has the stationary std dev sigma: (phi gps, q gps
+    horizontal [m], q gps vertical [m], phi baro, q baro [Pa], phi mag, q mag [gauss]).
+    """
+    out: list[float] = []
+    for rate, tau, sigmas in (
+        (p.gps_rate_hz, p.gps_bias_tau_s, (p.gps_horizontal_bias_m, p.gps_vertical_bias_m)),
+        (p.baro_rate_hz, p.baro_bias_tau_s, (p.baro_bias_pa,)),
+        (p.mag_rate_hz, p.mag_bias_tau_s, (p.mag_bias_gauss,)),
+    ):
+        period_s = (1_000_000 // rate) * 1e-6
+        phi = math.exp(-period_s / tau)
+        out.append(phi)
+        out.extend(sigma * math.sqrt(1.0 - phi * phi) for sigma in sigmas)
+    return tuple(out)
+
+
 @njit
 def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.ndarray) -> int:
     """The sensor model: readings at ``t_us`` [µs] from the truth vector ``tv`` (``TV_*``, SI) into ``sv``.
@@ -295,10 +341,13 @@ def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.n
         ss[SS_K + MAG] = k
         bn, be, bd = ss[SS_MAG_NED], ss[SS_MAG_NED + 1], ss[SS_MAG_NED + 2]
         sm = ss[SS_SIGMA + 2]
-        sv[SV_MAG] = (r00 * bn + r10 * be + r20 * bd) + sm * noise[j]
-        sv[SV_MAG + 1] = (r01 * bn + r11 * be + r21 * bd) + sm * noise[j + 1]
-        sv[SV_MAG + 2] = (r02 * bn + r12 * be + r22 * bd) + sm * noise[j + 2]
-        j += 3
+        phi, q = ss[SS_GM + 5], ss[SS_GM + 6]
+        for i in range(3):
+            ss[SS_MAG_BIAS + i] = phi * ss[SS_MAG_BIAS + i] + q * noise[j + 3 + i]
+        sv[SV_MAG] = (r00 * bn + r10 * be + r20 * bd) + ss[SS_MAG_BIAS] + sm * noise[j]
+        sv[SV_MAG + 1] = (r01 * bn + r11 * be + r21 * bd) + ss[SS_MAG_BIAS + 1] + sm * noise[j + 1]
+        sv[SV_MAG + 2] = (r02 * bn + r12 * be + r22 * bd) + ss[SS_MAG_BIAS + 2] + sm * noise[j + 2]
+        j += 6
 
     alt0 = ss[SS_ORIGIN + 2]
     k = t_us // int(ss[SS_PERIOD + BARO])
@@ -307,8 +356,9 @@ def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.n
     if new:
         ss[SS_K + BARO] = k
         alt = alt0 - tv[TV_POS + 2]
-        pressure = isa_pressure_pa(alt) + ss[SS_SIGMA + 3] * noise[j]
-        j += 1
+        ss[SS_BARO_BIAS] = ss[SS_GM + 3] * ss[SS_BARO_BIAS] + ss[SS_GM + 4] * noise[j + 1]
+        pressure = isa_pressure_pa(alt) + ss[SS_BARO_BIAS] + ss[SS_SIGMA + 3] * noise[j]
+        j += 2
         sv[SV_PRESSURE] = pressure
         sv[SV_TEMPERATURE] = isa_temperature_k(alt) - _KELVIN_OFFSET
         sv[SV_PRESSURE_ALT] = isa_pressure_altitude_m(pressure)
@@ -320,10 +370,14 @@ def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.n
     if new:
         ss[SS_K + GPS] = k
         h, v, sgv = ss[SS_SIGMA + 4], ss[SS_SIGMA + 5], ss[SS_SIGMA + 6]
+        phi = ss[SS_GM]
+        ss[SS_GPS_BIAS] = phi * ss[SS_GPS_BIAS] + ss[SS_GM + 1] * noise[j + 6]
+        ss[SS_GPS_BIAS + 1] = phi * ss[SS_GPS_BIAS + 1] + ss[SS_GM + 1] * noise[j + 7]
+        ss[SS_GPS_BIAS + 2] = phi * ss[SS_GPS_BIAS + 2] + ss[SS_GM + 2] * noise[j + 8]
         lat, lon, alt = ned_to_geodetic_deg(
-            tv[TV_POS] + h * noise[j],
-            tv[TV_POS + 1] + h * noise[j + 1],
-            tv[TV_POS + 2] + v * noise[j + 2],
+            tv[TV_POS] + ss[SS_GPS_BIAS] + h * noise[j],
+            tv[TV_POS + 1] + ss[SS_GPS_BIAS + 1] + h * noise[j + 1],
+            tv[TV_POS + 2] + ss[SS_GPS_BIAS + 2] + v * noise[j + 2],
             lat0,
             lon0,
             alt0,
@@ -333,7 +387,7 @@ def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.n
         sv[SV_GPS_LAT], sv[SV_GPS_LON], sv[SV_GPS_ALT] = lat, lon, alt
         for i in range(3):
             sv[SV_GPS_VEL + i] = tv[TV_VEL + i] + sgv * noise[j + 3 + i]
-        j += 6
+        j += 9
         vn, ve = sv[SV_GPS_VEL], sv[SV_GPS_VEL + 1]
         sv[SV_GPS_SPEED] = math.hypot(vn, ve)
         sv[SV_GPS_COG] = math.degrees(math.atan2(ve, vn)) % 360.0
@@ -436,7 +490,8 @@ class SensorSuite:
         self.params = params
         self.origin = origin
         self._rng = rng
-        field_model = MagneticField() if mag_field is None else mag_field
+        # default: the World Magnetic Model at home, as PX4 looks it up (vehicle.geomag)
+        field_model = px4_wmm_field(origin.lat_deg, origin.lon_deg) if mag_field is None else mag_field
         mag_ned = magnetic_field_ned_gauss(origin.lat_deg, origin.lon_deg, field_model)
         # constant per-run biases (drawn once, in this order)
         self.accel_bias_frd_m_s2 = rng.normal(0.0, params.accel_bias_std_m_s2, 3)
@@ -461,6 +516,7 @@ class SensorSuite:
             p.battery_voltage_noise_v,
             p.battery_current_noise_a,
         )
+        ss[SS_GM : SS_GM + 7] = gauss_markov_factors(p)
         ss[SS_ORIGIN : SS_ORIGIN + 5] = (
             origin.lat_deg,
             origin.lon_deg,

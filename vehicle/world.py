@@ -6,7 +6,7 @@ Everything here is SI and pure (no state, no randomness).
 - Geodesy: a local tangent plane at the home origin with the WGS-84 meridian and prime-vertical radii
   of curvature at the origin latitude (equirectangular). See :class:`GeodeticOrigin` for its accuracy.
 - Magnetic field: a uniform field for the configured home (declination, inclination, intensity), by
-  default PX4's own WMM value at the PX4 SITL home. See :class:`MagneticField`.
+  default PX4's own WMM lookup at home (:mod:`vehicle.geomag`). See :class:`MagneticField`.
 """
 
 from __future__ import annotations
@@ -157,17 +157,17 @@ class GeodeticOrigin:
 class MagneticField:
     """A uniform Earth magnetic field, valid near the point it was evaluated for.
 
-    Defaults: PX4's own World Magnetic Model lookup at the PX4 SITL home (47.397742 N, 8.545594 E),
-    i.e. PX4-Autopilot ``src/lib/world_magnetic_model/geo_magnetic_tables.hpp`` (WMM-2020 at epoch
-    2023.6083, 10 deg grid), bilinearly interpolated the way PX4's ``geo_mag_declination.cpp`` does:
-    declination 3.27 deg, inclination 63.14 deg, intensity 0.4820 gauss. Matching PX4's table keeps
-    EKF2's field-strength and inclination consistency checks (and its declination) happy. The
+    Defaults: PX4 v1.16's World Magnetic Model lookup at the PX4 SITL home (47.397742 N, 8.545594 E):
+    its ``geo_magnetic_tables.hpp`` (WMM-2020 at 2024.41257, 10 deg grid) bilinearly interpolated
+    the way ``geo_mag_declination.cpp`` does, as :func:`vehicle.geomag.px4_wmm_field` computes it
+    for any home: declination 3.405 deg, inclination 63.157 deg, intensity 0.48239 gauss. Matching
+    PX4's table keeps EKF2's field-strength and inclination checks (and its declination) exact. The
     WMM field changes by about 0.1 deg per 10 km here, so a uniform field is fine within tens of km.
     """
 
-    declination_deg: float = 3.2737  # [deg] east of true north, positive east
-    inclination_deg: float = 63.1442  # [deg] below horizontal, positive down
-    intensity_gauss: float = 0.48197  # [gauss] total intensity
+    declination_deg: float = 3.40529  # [deg] east of true north, positive east
+    inclination_deg: float = 63.15700  # [deg] below horizontal, positive down
+    intensity_gauss: float = 0.482390  # [gauss] total intensity
     ref_lat_deg: float = HOME_LAT_DEG  # [deg] where the values above hold
     ref_lon_deg: float = HOME_LON_DEG  # [deg]
     max_offset_deg: float = 1.0  # [deg] furthest lat/lon from the reference this field may be used
