@@ -85,9 +85,9 @@ def test_stock_px4_gets_the_battery_parameters_and_its_battery_simulator_stopped
     finally:
         link.close()
         px4.close()
-    assert px4.params == {"COM_FLTT_LOW_ACT": 0, "SIM_BAT_ENABLE": 0}
+    assert px4.params == {"COM_FLTT_LOW_ACT": 1, "SIM_BAT_ENABLE": 0}
     assert px4.shell == ["battery_simulator stop\n"]
-    assert any("COM_FLTT_LOW_ACT 3 -> 0" in ln for ln in lines)
+    assert any("COM_FLTT_LOW_ACT 3 -> 1" in ln for ln in lines)
     assert any("PX4_PARAM_SIM_BAT_ENABLE=0" in ln for ln in lines)
     assert any("parameters for the MAVLink battery are in place" in ln for ln in lines)
     sets = [m for m in px4.received if m.get_type() == "PARAM_SET"]
@@ -95,7 +95,7 @@ def test_stock_px4_gets_the_battery_parameters_and_its_battery_simulator_stopped
 
 
 def test_px4_started_as_the_bridge_says_is_left_alone():
-    px4 = FakePx4({"COM_FLTT_LOW_ACT": 0, "SIM_BAT_ENABLE": 0})
+    px4 = FakePx4({"COM_FLTT_LOW_ACT": 1, "SIM_BAT_ENABLE": 0})
     lines: list[str] = []
     link = Px4PayloadLink(1, 180, 0, px4.port, log=lines.append)
     link.open()

@@ -13,9 +13,10 @@ What PX4 streams back on that link is read and dropped (PARAM_VALUE and HEARTBEA
 Over the same link the bridge sets what stock PX4 v1.16 needs to take a MAVLink battery (and says so
 in its log):
 
-- ``COM_FLTT_LOW_ACT`` -> 0: PX4's MAVLink battery input never fills ``time_remaining_s`` (it stays
-  0 s), so the remaining-flight-time failsafe would return to launch right after take-off; the
-  percentage failsafes (``BAT_LOW_THR``/``BAT_CRIT_THR``/``BAT_EMERGEN_THR``, ``COM_LOW_BAT_ACT``)
+- ``COM_FLTT_LOW_ACT`` -> 1 (warn): PX4's MAVLink battery input never fills ``time_remaining_s``
+  (it stays 0 s), so the remaining-flight-time failsafe would return to launch right after take-off
+  (and "None" is no way out: with ``COM_FAIL_ACT_T`` > 0 PX4's failsafe framework starts its hold
+  delay for any action but Warn, so it holds 5 s at take-off); the percentage failsafes (``BAT_LOW_THR``/``BAT_CRIT_THR``/``BAT_EMERGEN_THR``, ``COM_LOW_BAT_ACT``)
   stay as they are and do the job.
 - ``SIM_BAT_ENABLE`` must be 0 when PX4 starts (its own 4-cell battery simulator publishes on the
   same battery instance as the MAVLink input, so the two alternate). The start line the bridge
@@ -57,7 +58,7 @@ MAX_DATAGRAMS_PER_POLL = 64
 # name -> (value, MAV_PARAM_TYPE, why): parameters the bridge makes PX4 have
 REQUIRED_PARAMS: dict[str, tuple[int, int, str]] = {
     "COM_FLTT_LOW_ACT": (
-        0,
+        1,
         mavlink2.MAV_PARAM_TYPE_INT32,
         "PX4 v1.16 reads no remaining flight time from MAVLink BATTERY_STATUS (0 s), so its "
         "flight-time failsafe would RTL at take-off; the percentage failsafes stay",
