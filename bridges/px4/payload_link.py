@@ -16,8 +16,9 @@ in its log):
 - ``COM_FLTT_LOW_ACT`` -> 1 (warn): PX4's MAVLink battery input never fills ``time_remaining_s``
   (it stays 0 s), so the remaining-flight-time failsafe would return to launch right after take-off
   (and "None" is no way out: with ``COM_FAIL_ACT_T`` > 0 PX4's failsafe framework starts its hold
-  delay for any action but Warn, so it holds 5 s at take-off); the percentage failsafes (``BAT_LOW_THR``/``BAT_CRIT_THR``/``BAT_EMERGEN_THR``, ``COM_LOW_BAT_ACT``)
-  stay as they are and do the job.
+  delay for any action but Warn, so it holds 5 s at take-off); PX4 says "Failsafe activated" (a
+  warning) once at take-off. The percentage failsafes (``BAT_LOW_THR``/``BAT_CRIT_THR``/
+  ``BAT_EMERGEN_THR``, ``COM_LOW_BAT_ACT``) stay as they are and do the job.
 - ``SIM_BAT_ENABLE`` must be 0 when PX4 starts (its own 4-cell battery simulator publishes on the
   same battery instance as the MAVLink input, so the two alternate). The start line the bridge
   prints has ``PX4_PARAM_SIM_BAT_ENABLE=0`` (rcS sets ``PX4_PARAM_*`` environment variables as
