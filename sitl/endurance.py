@@ -139,7 +139,8 @@ def run_endurance(scenario: Scenario) -> EnduranceResult:
         if pl.release_s is not None:
             sched.at(round(pl.release_s * 1e6), lambda _t: sim.set_payload(False), "payload release")
     sched.every(backend.rate_hz, backend_task(backend, sim), "autopilot")
-    sched.every(50, lambda _t: sim.update_wind(1.0 / 50), "wind")
+    if scenario.wind.gust_std_m_s > 0.0:  # a steady wind is set once (Simulation), no task to redo it
+        sched.every(50, lambda _t: sim.update_wind(1.0 / 50), "wind")
     mon = _Monitor(sim, backend)
     sched.every(MONITOR_RATE_HZ, mon, "endurance monitor")
     backend.start()

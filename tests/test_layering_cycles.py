@@ -139,11 +139,7 @@ def _edges(graph: Mapping[str, Iterable[str]], members: list[str], package_of=la
 
 # Known cycles, each to be removed by its module's owner (the test fails on any other cycle, and
 # when a known one is gone, so that the entry is deleted with it).
-KNOWN_MODULE_CYCLES = {
-    # spec.py's validate step imports cases.case_scenario inside a function (a lazy import hides
-    # the cycle at import time, not in the design); the shared part belongs in one module
-    ("sitl.sweep.cases", "sitl.sweep.spec"),
-}
+KNOWN_MODULE_CYCLES: set[tuple[str, ...]] = set()
 
 
 def test_no_import_cycle_between_modules():

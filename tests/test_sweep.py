@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sitl.sweep.cases import build_cases, case_scenario, latin_hypercube
-from sitl.sweep.spec import SweepError, load_sweep
+from sitl.sweep.cases import build_cases, case_scenario, latin_hypercube, load_sweep
+from sitl.sweep.spec import SweepError
 from sitl.sweep.store import SweepStore
 from vehicle.airframe import load_airframe
 

@@ -58,7 +58,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     import dataclasses
     import math
 
-    from sitl.sweep.spec import SweepError, load_sweep
+    from sitl.sweep.cases import load_sweep
+    from sitl.sweep.spec import SweepError
 
     if args.workers is not None and args.workers < 1:
         return _bad(f"--workers {args.workers} is out of range (allowed N >= 1)")

@@ -32,10 +32,14 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from sitl.scenario import Scenario, load_scenario
-from sitl.sweep.spec import AIRFRAME_PREFIX, SweepError, SweepSpec, _split_field
+from sitl.scenario import Scenario, ScenarioError, load_scenario
+from sitl.sweep.spec import AIRFRAME_PREFIX, SweepError, SweepSpec, read_sweep, split_field
+from vehicle.airframe import AirframeError, load_airframe
 
-__all__ = ["Case", "CaseFiles", "build_cases", "case_files", "case_id", "case_scenario", "latin_hypercube"]
+__all__ = [
+    "Case", "CaseFiles", "build_cases", "case_files", "case_id", "case_scenario", "check_values",
+    "latin_hypercube", "load_sweep",
+]  # fmt: skip
 
 CASE_KEY_VERSION = 1
 
@@ -187,7 +191,7 @@ def case_overrides(files: CaseFiles, values: Mapping[str, Any]) -> tuple[dict[st
         if name.startswith(AIRFRAME_PREFIX):
             numbers[name.removeprefix(AIRFRAME_PREFIX)] = value
             continue
-        vec, index = _split_field(name)
+        vec, index = split_field(name)
         if index is None:
             overrides[name] = value
             continue
@@ -209,3 +213,40 @@ def case_scenario(spec_or_files: SweepSpec | CaseFiles, values: Mapping[str, Any
         overrides["scenario.airframe"] = str(_write_once("airframe.toml", airframe))
     path = _write_once(f"{files.scenario_stem}.toml", files.scenario_text)
     return load_scenario(path, overrides)
+
+
+# --- validation of the varied values (before anything runs) --------------------------------------
+
+
+def _check_field(spec: SweepSpec, where: str, name: str, values: tuple[Any, ...]) -> None:
+    """Build the base scenario with each value of one field alone; the validators' first line on failure."""
+    for v in values:
+        try:
+            scenario = case_scenario(spec, {name: v})
+            if name.startswith(AIRFRAME_PREFIX) or name == "scenario.airframe":
+                load_airframe(scenario.airframe_path)  # its ranges and cross-checks
+        except (ScenarioError, AirframeError, SweepError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise SweepError(f"{spec.path.name}: {where}: {first}") from None
+
+
+def check_values(spec: SweepSpec) -> None:
+    """Check every value of every varied field (the sampled ones at both ends); raises SweepError.
+
+    Combinations are not checked here (a cross-field rule that two values break together fails
+    that case when it runs, and is recorded as its error).
+    """
+    for f, values in spec.axes:
+        _check_field(spec, f'vary."{f}"', f, values)
+    for a in spec.sample_axes:
+        _check_field(spec, f'sample.fields."{a.field}"', a.field, (a.lo, a.hi))
+
+
+def load_sweep(path: str | Path, out: str | Path | None = None) -> SweepSpec:
+    """Read a sweep file and check it whole, form and values (``out`` overrides ``[sweep] out``).
+
+    Raises :class:`~sitl.sweep.spec.SweepError`, one line naming the field, before anything runs.
+    """
+    spec = read_sweep(path, out)
+    check_values(spec)
+    return spec

@@ -35,8 +35,9 @@ Fields: any dotted scenario field ``--set`` takes (``payload.mass_kg``, ``params
 an element of a vector field (``wind.velocity_ned_m_s[0]``), or ``airframe.<section>.<key>``, a
 scalar quantity of the scenario's airframe file (``airframe.battery.cell_capacity`` [Ah]) that the
 case flies in a copy of the airframe with that value. Every value is checked against the scenario
-and airframe validators before anything runs: :func:`load_sweep` raises :class:`SweepError` with
-one line naming the field.
+and airframe validators before anything runs: :class:`SweepError` with
+one line naming the field (:func:`read_sweep` the form, :func:`sitl.sweep.cases.load_sweep` also
+every value).
 """
 
 from __future__ import annotations
@@ -52,7 +53,10 @@ from sitl.requirements import DEFAULT_MAX_IMPACT_M_S
 from sitl.scenario import ScenarioError, load_scenario
 from vehicle.airframe import AirframeError
 
-__all__ = ["AIRFRAME_PREFIX", "REQUIREMENT_KEYS", "SampleAxis", "SweepError", "SweepSpec", "load_sweep"]
+__all__ = [
+    "AIRFRAME_PREFIX", "REQUIREMENT_KEYS", "SampleAxis", "SweepError", "SweepSpec", "read_sweep",
+    "split_field",
+]  # fmt: skip
 
 AIRFRAME_PREFIX = "airframe."
 # [requirements] keys -> sitl.requirements.standard_requirements keywords (the same names)
@@ -200,31 +204,21 @@ def _requirements(label: str, raw: dict[str, Any]) -> dict[str, float | None]:
     return out
 
 
-def _split_field(name: str) -> tuple[str, int | None]:
-    """``"wind.velocity_ned_m_s[0]"`` -> ``("wind.velocity_ned_m_s", 0)``; a plain field -> (name, None)."""
+def split_field(name: str) -> tuple[str, int | None]:
+    """A varied field's vector and element: ``"wind.velocity_ned_m_s[0]"`` -> ``("wind.velocity_ned_m_s",
+    0)``; a plain field -> ``(name, None)``."""
     m = _ELEMENT.match(name)
     if m:
         return m.group("base"), int(m.group("index"))
     return name, None
 
 
-def _check_field_values(spec: SweepSpec, label: str, where: str, name: str, values: tuple[Any, ...]) -> None:
-    """Materialise the base scenario with each value of one field; the validators' words on failure."""
-    from sitl.sweep.cases import case_scenario  # the one way a case becomes a scenario
-    from vehicle.airframe import load_airframe
+def read_sweep(path: str | Path, out: str | Path | None = None) -> SweepSpec:
+    """Read a sweep file and check its form (``out`` overrides ``[sweep] out``); raises :class:`SweepError`.
 
-    for v in values:
-        try:
-            scenario = case_scenario(spec, {name: v})
-            if name.startswith(AIRFRAME_PREFIX) or name == "scenario.airframe":
-                load_airframe(scenario.airframe_path)  # its ranges and cross-checks
-        except (ScenarioError, AirframeError, SweepError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise _fail(label, where, first) from None
-
-
-def load_sweep(path: str | Path, out: str | Path | None = None) -> SweepSpec:
-    """Read and validate a sweep file (``out`` overrides ``[sweep] out``); raises :class:`SweepError`."""
+    The values of the varied fields are checked by :func:`sitl.sweep.cases.load_sweep` (the public
+    entry: this, then every value through the scenario and airframe validators).
+    """
     p = Path(path)
     label = p.name
     try:
@@ -248,7 +242,7 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> SweepSpec:
     out_dir = Path(out) if out is not None else base / str(sw.get("out", f"{p.stem}_results"))
     fixed = dict(data.get("set", {}))
     for k in fixed:
-        if k.startswith(AIRFRAME_PREFIX) or _split_field(k)[1] is not None:
+        if k.startswith(AIRFRAME_PREFIX) or split_field(k)[1] is not None:
             raise _fail(
                 label, f'set."{k}"', "[set] takes scenario fields only (vary airframe numbers in [vary])"
             )
@@ -288,7 +282,7 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> SweepSpec:
 
     base_vectors: dict[str, list[float]] = {}
     for f in names:
-        vec, index = _split_field(f)
+        vec, index = split_field(f)
         if index is None:
             continue
         section, _, key = vec.partition(".")
@@ -328,8 +322,4 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> SweepSpec:
     )
     if spec.n_cases > MAX_CASES:
         raise _fail(label, "vary", f"{spec.n_cases} cases (allowed at most {MAX_CASES})")
-    for f, values in axes:
-        _check_field_values(spec, label, f'vary."{f}"', f, values)
-    for a in sample_axes:
-        _check_field_values(spec, label, f'sample.fields."{a.field}"', a.field, (a.lo, a.hi))
     return spec
