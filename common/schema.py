@@ -149,8 +149,8 @@ class FieldSpec:
 
     path:     dotted path in the document (``"wind.gust_std_m_s"``); a path without a dot is a whole
               section kept as a table (``"sensors"``), checked against its ``items``.
-    kind:     key of ``KINDS`` (``str``, ``int``, ``float``, ``bool``, ``vector``, ``vector_array``,
-              ``table``, ``number_table``, ``table_array``).
+    kind:     key of ``KINDS`` (``str``, ``int``, ``float``, ``bool``, ``vector``, ``number_list``,
+              ``vector_array``, ``table``, ``number_table``, ``table_array``).
     default:  ``REQUIRED``, ``None`` (optional, absent -> None), a :class:`Derived`, or a value in
               document form (what you would write in the TOML file).
     range:    one :class:`Range` for a number or for every element of a vector, or one per element.
@@ -160,6 +160,8 @@ class FieldSpec:
     items:    the rows of each table of a ``table_array``, or of the keys of a ``table`` (which
               keeps the keys given as written: its rows' defaults are not filled in).
     to_model / to_doc: convert between document form and the dataclass field (default identity).
+    quantity: written as ``{ value = ..., unit = "<unit>", source = "..." }`` (airframe files): the
+              unit must be this row's and a source must be given; ``value`` is checked by ``kind``.
     """
 
     path: str
@@ -175,6 +177,7 @@ class FieldSpec:
     items: tuple[FieldSpec, ...] = ()
     to_model: Callable[[Any], Any] | None = None
     to_doc: Callable[[Any], Any] | None = None
+    quantity: bool = False
 
     @property
     def key(self) -> str:
@@ -225,6 +228,12 @@ def _parse_bool(v: object, spec: FieldSpec, path: str, err: Err) -> object:
 def _parse_vector(v: object, spec: FieldSpec, path: str, err: Err) -> object:
     if not isinstance(v, list | tuple) or len(v) != spec.size or not all(is_number(x) for x in v):
         raise Mismatch(f"an array of {spec.size} numbers")
+    return tuple(float(x) for x in v)
+
+
+def _parse_number_list(v: object, spec: FieldSpec, path: str, err: Err) -> object:
+    if not isinstance(v, list | tuple) or not v or not all(is_number(x) for x in v):
+        raise Mismatch("a non-empty array of numbers")
     return tuple(float(x) for x in v)
 
 
@@ -289,6 +298,7 @@ KINDS: dict[str, _Kind] = {
     "float": _Kind(_parse_float),
     "bool": _Kind(_parse_bool),
     "vector": _Kind(_parse_vector, _vector_doc),
+    "number_list": _Kind(_parse_number_list, _vector_doc),
     "vector_array": _Kind(_parse_vector_array, lambda v: [list(x) for x in v]),
     "table": _Kind(_parse_table, copy.deepcopy),
     "number_table": _Kind(_parse_number_table, dict),
@@ -350,8 +360,31 @@ def lookup(data: Mapping[str, Any], path: str) -> Any:
     return node.get(leaf, ABSENT)
 
 
+def _unwrap_quantity(spec: FieldSpec, raw: object, path: str, err: Err) -> object:
+    """The number of ``{ value = ..., unit = "...", source = "..." }``, its unit and source checked."""
+    if not isinstance(raw, dict) or "value" not in raw:
+        err(f'{path}: expected {{ value = ..., unit = "{spec.unit}", source = "..." }}, got {fmt_value(raw)}')
+        return INVALID
+    ok = True
+    if raw.get("unit") != spec.unit:
+        err(f"{path}: unit is {raw.get('unit')!r}, expected {spec.unit!r}")
+        ok = False
+    if not isinstance(raw.get("source"), str) or not raw["source"].strip():
+        err(f"{path}: no source given (every number states where it comes from)")
+        ok = False
+    extra = sorted(set(raw) - {"value", "unit", "source"})
+    if extra:
+        err(f"{path}: unknown key(s) {', '.join(extra)} (a quantity has value, unit, source)")
+        ok = False
+    return raw["value"] if ok else INVALID
+
+
 def check_value(spec: FieldSpec, raw: object, path: str, err: Err) -> object:
     """Type-check, convert and range-check one value; report and return INVALID on failure."""
+    if spec.quantity:
+        raw = _unwrap_quantity(spec, raw, path, err)
+        if raw is INVALID:
+            return INVALID
     try:
         value = KINDS[spec.kind].parse(raw, spec, path, err)
     except Mismatch as m:
@@ -370,8 +403,8 @@ def check_value(spec: FieldSpec, raw: object, path: str, err: Err) -> object:
         err(f"{path} = {fmt_value(raw)} is not an allowed choice (allowed: {allowed})")
         ok = False
     if spec.range is not None and spec.kind != "vector_array":  # (its parser checks each vector)
-        if spec.kind == "vector":
-            ranges = spec.range if isinstance(spec.range, tuple) else (spec.range,) * spec.size
+        if spec.kind in ("vector", "number_list"):
+            ranges = spec.range if isinstance(spec.range, tuple) else (spec.range,) * len(value)  # type: ignore[arg-type]
             for i, (x, r) in enumerate(zip(value, ranges, strict=True)):  # type: ignore[arg-type]
                 if not r.contains(x):
                     err(

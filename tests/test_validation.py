@@ -155,7 +155,7 @@ def _sub(old: str, new: str):
         (
             "value = [0.1515, 0.245, 0.0]",
             "value = [nan, 0.245, 0.0]",
-            "rotors[0].position_frd[0] = nan is not a finite number",
+            "rotors[0].position_frd[0] = nan is out of range (allowed -5 <= value <= 5 m)",
         ),
     ],
     ids=["negative-load-power", "cutoff-above-full-cell", "falling-ocv", "rotors-at-one-place", "nan-rotor"],
@@ -198,3 +198,13 @@ def test_relative_airframe_option_resolves_against_the_working_directory(tmp_pat
     )
     assert res.returncode == 0, res.stderr
     assert str(here / "mine.toml") in res.stdout  # the summary names the airframe it flew
+
+
+def test_airframe_checked_by_the_same_engine_typo_and_unknown_quantity_key(scenario):
+    """A misspelt airframe key is refused (it used to be ignored), and so is a stray quantity key."""
+    typo = '[body]\nmas = { value = 2.0, unit = "kg", source = "x" }\n'
+    errs = _errors(scenario(edit=_sub("[body]\n", typo)))
+    assert errs == ["frame.toml: unknown field 'body.mas' (known: mass, inertia_cm, cm_offset_frd, "
+                    "drag_linear_frd, drag_quadratic_frd)"]  # fmt: skip
+    errs = _errors(scenario(edit=_sub('spin_inertia = { value = ', 'spin_inertia = { value = "big", x = ')))
+    assert any("propeller.spin_inertia: unknown key(s) x" in e for e in errs), errs

@@ -8,7 +8,6 @@ field expects, the range, and that a source is given, and names the field on any
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -17,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from common.schema import not_text
+from common.schema import INVALID, REQUIRED, FieldSpec, Range, not_text, resolve
 from common.units import RPM_PER_RAD_S
 from vehicle.layout import BATTERY_MODELS, MOTOR_MODELS, N_ROTORS
 
@@ -193,30 +192,79 @@ def bundled_airframe_path(name: str) -> Path:
     return Path(str(resources.files("vehicle") / "airframes" / f"{name}.toml"))
 
 
-def _quantity(errors: list[str], where: str, raw: Any, unit: str) -> Any:
-    if not isinstance(raw, dict) or "value" not in raw:
-        errors.append(f'{where}: expected {{ value = ..., unit = "{unit}", source = "..." }}')
-        return None
-    if raw.get("unit") != unit:
-        errors.append(f"{where}: unit is {raw.get('unit')!r}, expected {unit!r}")
-    if not str(raw.get("source", "")).strip():
-        errors.append(f"{where}: no source given (every number states where it comes from)")
-    return raw["value"]
-
-
-def _check_number(errors: list[str], where: str, v: Any, lo: float, hi: float, unit: str) -> bool:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        errors.append(f"{where} = {v!r} is not a finite number")
-        return False
-    if not lo <= v <= hi:
-        errors.append(f"{where} = {v!r} is out of range (allowed {lo:g} <= value <= {hi:g} {unit})")
-        return False
-    return True
-
-
 _ROTOR_REACH_M = 5.0  # [m] a rotor further than this from the reference point is a typo
 _LOAD_POWER_MAX_W = 10_000.0  # [W] an avionics load above this is not an avionics load
 _LOAD_R_MAX_OHM = 1e9  # [ohm]
+
+
+_KINDS = {"f": "float", "i": "int", "v3": "vector", "list": "number_list"}
+
+# The rows of an airframe file (common.schema): every number a quantity with its unit and source.
+AIRFRAME_ROWS: tuple[FieldSpec, ...] = (
+    FieldSpec("airframe.name", "str", None, description="airframe name (default: the file stem)"),
+    FieldSpec("airframe.description", "str", "", description="one-line description"),
+    FieldSpec("airframe.layout", "str", "quad_x", description="rotor layout"),
+    *(
+        FieldSpec(
+            f"{section}.{key}",
+            _KINDS[kind],
+            REQUIRED if required else None,
+            Range(lo, hi),
+            unit=unit,
+            size=3 if kind == "v3" else 0,
+            quantity=True,
+        )
+        for section, key, unit, kind, lo, hi, required in _FIELDS
+    ),
+    FieldSpec("motor.model", "str", "dc", choices=tuple(MOTOR_MODELS), description="motor model"),
+    FieldSpec("battery.model", "str", "thevenin", choices=tuple(BATTERY_MODELS), description="battery model"),
+    FieldSpec(
+        "rotors",
+        "table_array",
+        REQUIRED,
+        items=(
+            FieldSpec(
+                "position_frd",
+                "vector",
+                REQUIRED,
+                Range(-_ROTOR_REACH_M, _ROTOR_REACH_M),
+                unit="m",
+                size=3,
+                quantity=True,
+                description="hub relative to the reference point",
+            ),
+            FieldSpec("spin", "str", REQUIRED, choices=("ccw", "cw"), description="seen from above"),
+        ),
+        description="[[rotors]] in PX4 motor order",
+    ),  # fmt: skip
+    FieldSpec(
+        "loads",
+        "table_array",
+        [],
+        items=(
+            FieldSpec("name", "str", None, description="load name"),
+            FieldSpec(
+                "power",
+                "float",
+                None,
+                Range(0.0, _LOAD_POWER_MAX_W),
+                unit="W",
+                quantity=True,
+                description="constant power drawn from the 5 V rail",
+            ),
+            FieldSpec(
+                "resistance",
+                "float",
+                None,
+                Range(0.0, _LOAD_R_MAX_OHM),
+                unit="ohm",
+                quantity=True,
+                description="resistive load on the rail (0 = none)",
+            ),
+        ),
+        description="[[loads]] on the avionics rail",
+    ),  # fmt: skip
+)
 
 
 def _inertia_tensor(v: np.ndarray) -> np.ndarray:
@@ -303,84 +351,40 @@ def load_airframe(source: str | Path) -> Airframe:
         raise AirframeError(f"{label}: cannot read: {exc.strerror or exc}") from None
 
     errors: list[str] = []
-    for section in {f[0] for f in _FIELDS} | {"airframe"}:
-        if not isinstance(data.get(section, {}), dict):
-            errors.append(f"{label}: {section} = {data[section]!r} must be a table [{section}]")
-            data[section] = {}
-    for array in ("rotors", "loads"):
-        raw = data.get(array, [])
-        if not isinstance(raw, list) or not all(isinstance(x, dict) for x in raw):
-            errors.append(f"{label}: {array} must be an array of tables [[{array}]]")
-            data[array] = []
 
+    def err(msg: str) -> None:
+        errors.append(f"{label}: {msg}")
+
+    resolved = resolve(data, AIRFRAME_ROWS, "", err, {})
     values: dict[str, Any] = {}
-    sources: dict[str, str] = {}
-    for section, key, unit, kind, lo, hi, required in _FIELDS:
-        where = f"{label}: {section}.{key}"
-        raw = data.get(section, {}).get(key)
-        if raw is None:
-            if required:
-                errors.append(f"{where} is missing")
-            continue
-        v = _quantity(errors, where, raw, unit)
-        if v is None:
-            continue
-        sources[f"{section}.{key}"] = str(raw.get("source", ""))
-        if kind in ("v3", "list"):
-            if not isinstance(v, list) or (kind == "v3" and len(v) != 3):
-                errors.append(f"{where} = {v!r} must be a list{' of 3 numbers' if kind == 'v3' else ''}")
-                continue
-            if all(_check_number(errors, f"{where}[{i}]", x, lo, hi, unit) for i, x in enumerate(v)):
-                values[f"{section}.{key}"] = np.array(v, dtype=float)
-        elif kind == "i":
-            if isinstance(v, bool) or not isinstance(v, int):
-                errors.append(f"{where} = {v!r} must be an integer")
-            elif _check_number(errors, where, v, lo, hi, unit):
-                values[f"{section}.{key}"] = int(v)
-        elif _check_number(errors, where, v, lo, hi, unit):
-            values[f"{section}.{key}"] = float(v)
-
-    motor_model = data.get("motor", {}).get("model", "dc")
-    if not isinstance(motor_model, str) or motor_model not in MOTOR_MODELS:
-        errors.append(f"{label}: motor.model = {motor_model!r} is not one of {sorted(MOTOR_MODELS)}")
-    battery_model = data.get("battery", {}).get("model", "thevenin")
-    if not isinstance(battery_model, str) or battery_model not in BATTERY_MODELS:
-        errors.append(f"{label}: battery.model = {battery_model!r} is not one of {sorted(BATTERY_MODELS)}")
+    for section, key, _unit, kind, _lo, _hi, _required in _FIELDS:
+        v = resolved[f"{section}.{key}"]
+        if v is not None and v is not INVALID:
+            values[f"{section}.{key}"] = np.array(v, dtype=float) if kind in ("v3", "list") else v
+    sources = {
+        f"{section}.{key}": str(data[section][key]["source"])
+        for section, key, *_ in _FIELDS
+        if f"{section}.{key}" in values
+    }
+    motor_model, battery_model = resolved["motor.model"], resolved["battery.model"]
     if "motor.kv" in values and "motor.ke" in values:
-        errors.append(f"{label}: motor gives both kv and ke; give one")
+        err("motor gives both kv and ke; give one")
     if "motor.kv" not in values and "motor.ke" not in values and not errors:
-        errors.append(f"{label}: motor.kv or motor.ke is missing")
+        err("motor.kv or motor.ke is missing")
 
     rotors: list[Rotor] = []
-    raw_rotors = data.get("rotors", [])
-    if len(raw_rotors) != N_ROTORS:
-        errors.append(f"{label}: rotors: {len(raw_rotors)} given, this simulator flies {N_ROTORS}")
-    for i, r in enumerate(raw_rotors):
-        where = f"{label}: rotors[{i}]"
-        pos = _quantity(errors, f"{where}.position_frd", r.get("position_frd"), "m")
-        spin = r.get("spin")
-        if spin not in ("ccw", "cw"):
-            errors.append(f'{where}.spin = {spin!r} must be "ccw" or "cw"')
-        if pos is not None and (not isinstance(pos, list) or len(pos) != 3):
-            errors.append(f"{where}.position_frd must be 3 numbers")
-        elif pos is not None and all(
-            _check_number(errors, f"{where}.position_frd[{k}]", x, -_ROTOR_REACH_M, _ROTOR_REACH_M, "m")
-            for k, x in enumerate(pos)
-        ):
-            if spin in ("ccw", "cw"):
-                rotors.append(Rotor(np.array(pos, dtype=float), 1 if spin == "ccw" else -1))
-
+    raw_rotors = resolved["rotors"]
+    if raw_rotors is not INVALID:
+        if len(raw_rotors) != N_ROTORS:
+            err(f"rotors: {len(raw_rotors)} given, this simulator flies {N_ROTORS}")
+        rotors = [Rotor(np.array(r["position_frd"]), 1 if r["spin"] == "ccw" else -1) for r in raw_rotors]
     loads: list[Load] = []
-    for i, ld in enumerate(data.get("loads", [])):
-        where = f"{label}: loads[{i}]"
-        amounts = {}
-        for key, unit, hi in (("power", "W", _LOAD_POWER_MAX_W), ("resistance", "ohm", _LOAD_R_MAX_OHM)):
-            v = _quantity(errors, f"{where}.{key}", ld[key], unit) if key in ld else 0.0
-            ok = v is not None and _check_number(errors, f"{where}.{key}", v, 0.0, hi, unit)
-            amounts[key] = float(v) if ok else 0.0
-        if "power" not in ld and "resistance" not in ld:
-            errors.append(f"{where}: give power (W) or resistance (ohm)")
-        loads.append(Load(str(ld.get("name", f"load{i}")), amounts["power"], amounts["resistance"]))
+    if resolved["loads"] is not INVALID:
+        for i, ld in enumerate(resolved["loads"]):
+            if ld["power"] is None and ld["resistance"] is None:
+                err(f"loads[{i}]: give power (W) or resistance (ohm)")
+            name = ld["name"] if ld["name"] is not None else f"load{i}"
+            loads.append(Load(name, ld["power"] or 0.0, ld["resistance"] or 0.0))
 
     errors.extend(f"{label}: {problem}" for problem in _physics_problems(values, rotors))
 
@@ -412,11 +416,10 @@ def load_airframe(source: str | Path) -> Airframe:
         ocv_soc=values["battery.ocv_soc"],
         ocv_cell_v=values["battery.ocv_cell"],
     )
-    meta = data.get("airframe", {})
     return Airframe(
-        name=str(meta.get("name", path.stem)),
-        description=str(meta.get("description", "")),
-        layout=str(meta.get("layout", "quad_x")),
+        name=resolved["airframe.name"] or path.stem,
+        description=resolved["airframe.description"],
+        layout=resolved["airframe.layout"],
         path=path,
         body=Body(
             values["body.mass"],
