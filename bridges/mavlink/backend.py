@@ -100,6 +100,8 @@ class MavlinkAutopilotBackend:
                 for severity, text in self.ap.pop_events():
                     self.events.append((time_us, severity, text))
                 self.ap.pop_mission_reached()
+        elif self.serve:
+            self.endpoint.fast_streams(time_us)  # streams asked for above 50 Hz (HIGHRES_IMU <= 250 Hz)
 
     def _auto_fly(self) -> None:
         """``--mission``: arm as soon as the pre-arm checks pass, then start the mission."""

@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any
 
-from bridges.mavlink import codec, commands, handlers, limits, streams
+from bridges.mavlink import codec, commands, handlers, limits, protocol, streams
+from bridges.mavlink.imu_stats import ImuStats
 from bridges.mavlink.links import DEFAULT_URLS, Link, make_link
 from bridges.mavlink.mission_protocol import MissionServer
 from bridges.mavlink.params import ParamServer
@@ -55,7 +56,21 @@ MAX_PARAM_LISTS = 16  # concurrent PARAM_REQUEST_LIST downloads (a new one repla
 WARN_PERIOD_S = 5.0  # [s] wall: one STATUSTEXT per kind of refusal at most this often
 log = logging.getLogger("quadsitl.mavlink")
 EARTH_RADIUS_M = 6_378_137.0
-FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0 release (quadsitl)
+
+def _package_version() -> int:
+    """AUTOPILOT_VERSION.flight_sw_version of the installed package: major << 24 | minor << 16 |
+    patch << 8 | 255 (FIRMWARE_VERSION_TYPE_OFFICIAL), from the distribution's metadata."""
+    from importlib import metadata
+
+    try:
+        text = metadata.version("quadsitl")
+    except metadata.PackageNotFoundError:
+        text = "0.0.0"
+    parts = [int(p) if p.isdigit() else 0 for p in text.split(".")[:3]] + [0, 0, 0]
+    return (parts[0] & 0xFF) << 24 | (parts[1] & 0xFF) << 16 | (parts[2] & 0xFF) << 8 | 255
+
+
+FLIGHT_SW_VERSION = _package_version()
 FAILURE_UNIT_SYSTEM_BATTERY = 100
 FAILURE_UNIT_SYSTEM_MOTOR = 101
 FAILURE_TYPE_OK = 0
@@ -226,6 +241,9 @@ class MavlinkEndpoint:
         self._battery: Any = None
         self._truth: Any = None
         self.started = False
+        self.imu_stats = ImuStats()
+        self.log_files: Any = []  # paths (or a callable giving them) served by LOG_REQUEST_LIST/DATA
+        self.manual_control: Any = None  # the last MANUAL_CONTROL (RC_CHANNELS), see manual.py
         # optional bridges.logs.tlog.TlogWriter (``--tlog``): every frame out (packed once in _pack,
         # whichever thread and however many links) and every good frame in (its raw bytes, in _parse)
         self.tlog = tlog
@@ -266,6 +284,7 @@ class MavlinkEndpoint:
         """The latest records the autopilot received (HIGHRES_IMU, GPS_RAW_INT, BATTERY_STATUS)."""
         if hil_sensor is not None:
             self._hil_sensor = hil_sensor
+            self.imu_stats.add(hil_sensor)  # VIBRATION
         if hil_gps is not None:
             self._hil_gps = hil_gps
         if battery_status is not None:
@@ -703,6 +722,7 @@ class MavlinkEndpoint:
         self._guard("param list", self._send_param_lists)
         self._guard("status", self.status_changed)
         self._guard("mission poll", lambda: self.missions.poll(self.wall()))
+        self._guard("log transfer", lambda: protocol.poll(self))  # LOG_DATA of a transfer in progress
         self._guard("events", self._send_events)
         self._guard("streams", lambda: self._send_streams(time_us))
 
@@ -778,6 +798,28 @@ class MavlinkEndpoint:
             if end >= names:
                 del self._param_lists[key]
 
+    def fast_streams(self, time_us: int) -> None:
+        """Streams asked for faster than :data:`ON_TICK_RATE_HZ` (HIGHRES_IMU up to 250 Hz): called
+        by the backend at every control tick, between the endpoint's own ticks; same schedule."""
+        fast = [st for st in self._streams.values() if 0 < st.interval_us < 1_000_000 // ON_TICK_RATE_HZ]
+        if not fast:
+            return
+        self._time_us = time_us
+        topics = None
+        for st in fast:
+            if time_us < st.next_us:
+                continue
+            st.next_us = max(st.next_us + st.interval_us, time_us)
+            try:
+                topics = topics if topics is not None else self._topics()
+                msg = st.module.build(topics)
+            except Exception as exc:  # noqa: BLE001  (one broken stream must not stop the vehicle)
+                self.count(f"stream_error_{st.module.NAME}")
+                self.fault(f"stream {st.module.NAME}", exc)
+                continue
+            if msg is not None:
+                self.broadcast(msg)
+
     def _dispatch(self, origin: Origin, msg: Any) -> None:
         name = msg.get_type()
         fn = handlers.HANDLERS.get(name)
@@ -850,4 +892,12 @@ class MavlinkEndpoint:
             esc_temperature_c=math.nan,
             sysid=self.sysid,
             flight_sw_version=FLIGHT_SW_VERSION,
+            # issue 12 streams: set-points, motor commands, IMU vibration, stick input
+            ap=self.ap,
+            setpoint=getattr(self.ap, "setpoint", None),
+            attitude_setpoint=getattr(self.ap, "attitude_setpoint", ((1.0, 0.0, 0.0, 0.0), 0.0)),
+            motor_commands=list(getattr(self.ap, "motor_commands", ())),
+            projection=self.ap.projection() if callable(getattr(self.ap, "projection", None)) else None,
+            imu_stats=self.imu_stats,
+            manual_control=getattr(self, "manual_control", None),
         )

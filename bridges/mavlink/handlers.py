@@ -251,3 +251,9 @@ HANDLERS: dict[str, Callable[[Any, Any, Any], None]] = {
     "FILE_TRANSFER_PROTOCOL": on_file_transfer_protocol,
     "SETUP_SIGNING": on_setup_signing,
 }
+
+# TIMESYNC, the log transfer, PROTOCOL_VERSION (issue 12): their own module, merged here
+from bridges.mavlink import protocol  # noqa: E402
+
+HANDLERS.update(protocol.HANDLERS)
+commands.COMMANDS.update(protocol.COMMANDS)

@@ -184,6 +184,16 @@ class Autopilot:
         """Events are waiting for :meth:`pop_events`."""
         return bool(self.state.events)
 
+    @property
+    def attitude_setpoint(self) -> tuple[np.ndarray, float]:
+        """(q_sp (w, x, y, z) body -> NED, collective thrust 0..1) the attitude controller tracks."""
+        return self._q_sp, self._thrust
+
+    @property
+    def motor_commands(self) -> np.ndarray:
+        """The last motor commands 0..1 (PX4 order)."""
+        return self._motors
+
     # ------------------------------------------------------------------ gains
     def _refresh_gains(self) -> None:
         p, g, cfg = self.params, self._g, self.config

@@ -12,12 +12,15 @@ from __future__ import annotations
 from types import ModuleType
 
 from bridges.mavlink.streams import (
+    altitude,
     attitude,
     attitude_quaternion,
+    attitude_target,
     autopilot_version,
     battery_status,
     esc_info,
     esc_status,
+    estimator_status,
     extended_sys_state,
     global_position_int,
     gps_raw_int,
@@ -26,9 +29,18 @@ from bridges.mavlink.streams import (
     home_position,
     local_position_ned,
     mission_current,
+    nav_controller_output,
+    odometry,
+    position_target_global_int,
+    position_target_local_ned,
+    protocol_version,
+    rc_channels,
+    scaled_pressure,
+    servo_output_raw,
     sys_status,
     system_time,
     vfr_hud,
+    vibration,
 )
 
 STREAMS: tuple[ModuleType, ...] = (
@@ -49,5 +61,18 @@ STREAMS: tuple[ModuleType, ...] = (
     esc_status,
     esc_info,
     autopilot_version,
+    # issue 12: PX4 v1.16's Normal-mode streams at its default rates, ODOMETRY/PROTOCOL_VERSION on request
+    vibration,
+    estimator_status,
+    altitude,
+    scaled_pressure,
+    servo_output_raw,
+    nav_controller_output,
+    position_target_local_ned,
+    position_target_global_int,
+    attitude_target,
+    odometry,
+    rc_channels,
+    protocol_version,
 )
 BY_ID: dict[int, ModuleType] = {m.MSG_ID: m for m in STREAMS}
