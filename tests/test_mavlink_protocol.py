@@ -34,7 +34,7 @@ def _gcs(port: int):
 
 def test_timesync_protocol_version_autopilot_version_and_an_empty_log_list():
     port = free_udp_port()
-    with ServedVehicle([f"udpout://127.0.0.1:{port}"], speedup=5) as v:
+    with ServedVehicle([f"udpout://127.0.0.1:{port}"], speedup=2) as v:
         conn = _gcs(port)
         conn.mav.timesync_send(0, 123456789)
         ts = wait_for(conn, "TIMESYNC", lambda m: m.ts1 == 123456789, 5)
@@ -98,16 +98,18 @@ def test_new_streams_arrive_and_highres_imu_keeps_a_200_hz_request():
         assert abs(alt.altitude_amsl - 488.0) < 2.0 and math.isnan(alt.altitude_terrain)
         assert 0.0 < seen["VIBRATION"].vibration_z < 1.0  # the accelerometer noise [m/s^2]
         assert seen["SERVO_OUTPUT_RAW"].servo1_raw == 1000  # disarmed: command 0
-        # HIGHRES_IMU at 200 Hz (PX4 accepts it up to the IMU rate): count 2 s of wall time at x1
+        # HIGHRES_IMU at 200 Hz (PX4 accepts it up to the IMU rate): the rate in simulation time, from
+        # the stamps of 2 s of messages (a loaded machine slows the x1 pacing, not the sim-time rate)
         assert command_long(conn, 511, 105, 5000).result == 0
         wait_for(conn, "HIGHRES_IMU", timeout=2)
-        n, t0 = 0, time.monotonic()
+        stamps, t0 = [], time.monotonic()
         while time.monotonic() - t0 < 2.0:
-            if conn.recv_match(type="HIGHRES_IMU", blocking=True, timeout=0.2) is not None:
-                n += 1
-        sim_rate = n / 2.0
+            m = conn.recv_match(type="HIGHRES_IMU", blocking=True, timeout=0.2)
+            if m is not None:
+                stamps.append(m.time_usec)
+        sim_rate = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) * 1e-6)
     assert v.error is None
-    assert sim_rate > 170.0, f"{sim_rate:.0f} Hz"  # was ~46 Hz (the 50 Hz endpoint tick)
+    assert 190.0 < sim_rate < 210.0, f"{sim_rate:.0f} Hz"  # was ~46 Hz (the 50 Hz endpoint tick)
 
 
 @pytest.mark.timeout(120)
