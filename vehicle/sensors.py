@@ -17,8 +17,9 @@ bias's stationary std dev (it starts at 0). A real receiver's position error is 
 with little white noise on top; white noise of 0.3 m at 10 Hz instead reads to EKF2 as ~0.3 m/s of
 drift and fails its preflight GPS drift check.
 
-The model itself is one compiled function, :func:`sense`, over flat arrays (layouts ``TV_*``,
-``SV_*``, ``SS_*`` below); ``SensorSuite.sample_state`` feeds it straight from the physics kernel's
+The model itself is one compiled function, :func:`sense`, over flat arrays (the tables
+``TRUTH_LAYOUT``, ``SAMPLE_LAYOUT``, ``SENSOR_STATE_LAYOUT`` below, ``common.layout``; their offsets
+``TV_*``, ``SV_*``, ``SS_*``); ``SensorSuite.sample_state`` feeds it straight from the physics kernel's
 arrays, and the white noise is drawn from the Generator in blocks (the same sequence of normals as
 drawing them one reading at a time).
 
@@ -33,6 +34,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from common.jit import njit
+from common.layout import Layout
 from common.schema import FieldSpec, Range, check_value
 from vehicle.geomag import px4_wmm_field
 from vehicle.layout import (
@@ -68,72 +70,155 @@ _MAX_RATE_HZ = 1_000_000  # [Hz] a period must be at least 1 µs
 BATTERY_TEMPERATURE_C = 25.0  # [degC] the pack model has no thermal state (GroundTruth says the same)
 
 # --- truth vector: what the sensor model reads (SI; frames as in GroundTruth) ----------------------
-TV_POS = 0  # 3 [m, NED]
-TV_VEL = 3  # 3 [m/s, NED]
-TV_ACC = 6  # 3 [m/s^2, NED] kinematic acceleration
-TV_QUAT = 9  # 4 [-] body FRD -> NED
-TV_OMEGA = 13  # 3 [rad/s, FRD]
-TV_WIND = 16  # 3 [m/s, NED]
-TV_VBAT = 19  # [V] pack terminal voltage
-TV_IBAT = 20  # [A] pack current
-TV_CAP = 21  # [C] pack capacity
-TV_CELLS = 22  # [-] cells in series
-TV_TEMP = 23  # [degC] pack temperature
-TV_CUT = 24  # 1.0 when the pack's protection is open
-TV_SIZE = 25
+TRUTH_LAYOUT = Layout(
+    (
+        ("pos", 3, "m, NED"),
+        ("vel", 3, "m/s, NED"),
+        ("acc", 3, "m/s^2, NED"),  # kinematic acceleration
+        ("quat", 4, "-"),  # body FRD -> NED
+        ("omega", 3, "rad/s, FRD"),
+        ("wind", 3, "m/s, NED"),
+        ("vbat", 1, "V"),  # pack terminal voltage
+        ("ibat", 1, "A"),  # pack current
+        ("cap", 1, "C"),  # pack capacity
+        ("cells", 1, "-"),  # cells in series
+        ("temp", 1, "degC"),  # pack temperature
+        ("cut", 1, "-"),  # 1.0 when the pack's protection is open
+    )
+)
+TV_POS = TRUTH_LAYOUT["pos"]
+TV_VEL = TRUTH_LAYOUT["vel"]
+TV_ACC = TRUTH_LAYOUT["acc"]
+TV_QUAT = TRUTH_LAYOUT["quat"]
+TV_OMEGA = TRUTH_LAYOUT["omega"]
+TV_WIND = TRUTH_LAYOUT["wind"]
+TV_VBAT = TRUTH_LAYOUT["vbat"]
+TV_IBAT = TRUTH_LAYOUT["ibat"]
+TV_CAP = TRUTH_LAYOUT["cap"]
+TV_CELLS = TRUTH_LAYOUT["cells"]
+TV_TEMP = TRUTH_LAYOUT["temp"]
+TV_CUT = TRUTH_LAYOUT["cut"]
+TV_SIZE = TRUTH_LAYOUT.size
 
 # --- sample vector: a SensorSample as floats (held values stay in place between readings) ---------
-SV_ACCEL_GYRO_NEW = 0  # 1.0 / 0.0 flags of this sample
-SV_MAG_NEW = 1
-SV_BARO_NEW = 2
-SV_GPS_NEW = 3
-SV_BATTERY_NEW = 4
-SV_ACCEL = 5  # 3 [m/s^2, FRD]
-SV_GYRO = 8  # 3 [rad/s, FRD]
-SV_MAG = 11  # 3 [gauss, FRD]
-SV_PRESSURE = 14  # [Pa]
-SV_TEMPERATURE = 15  # [degC]
-SV_PRESSURE_ALT = 16  # [m AMSL]
-SV_GPS_LAT = 17  # [deg]
-SV_GPS_LON = 18  # [deg]
-SV_GPS_ALT = 19  # [m AMSL]
-SV_GPS_VEL = 20  # 3 [m/s, NED]
-SV_GPS_SPEED = 23  # [m/s]
-SV_GPS_COG = 24  # [deg]
-SV_BAT_V = 25  # [V]
-SV_BAT_I = 26  # [A]
-SV_BAT_CONSUMED_MAH = 27  # [mAh]
-SV_BAT_ENERGY_J = 28  # [J]
-SV_BAT_REMAINING = 29  # [%]
-SV_TRUTH_QUAT = 30  # 4 [-]
-SV_TRUTH_RATES = 34  # 3 [rad/s, FRD]
-SV_TRUTH_LAT = 37  # [deg]
-SV_TRUTH_LON = 38  # [deg]
-SV_TRUTH_ALT = 39  # [m AMSL]
-SV_TRUTH_VEL = 40  # 3 [m/s, NED]
-SV_TRUTH_ACCEL = 43  # 3 [m/s^2, FRD] specific force
-SV_TRUTH_TAS = 46  # [m/s]
-SV_TRUTH_IAS = 47  # [m/s]
-SV_SIZE = 48
+SAMPLE_LAYOUT = Layout(
+    (
+        ("accel_gyro_new", 1, "-"),  # 1.0 / 0.0 flags of this sample
+        ("mag_new", 1, "-"),
+        ("baro_new", 1, "-"),
+        ("gps_new", 1, "-"),
+        ("battery_new", 1, "-"),
+        ("accel", 3, "m/s^2, FRD"),
+        ("gyro", 3, "rad/s, FRD"),
+        ("mag", 3, "gauss, FRD"),
+        ("pressure", 1, "Pa"),
+        ("temperature", 1, "degC"),
+        ("pressure_alt", 1, "m AMSL"),
+        ("gps_lat", 1, "deg"),
+        ("gps_lon", 1, "deg"),
+        ("gps_alt", 1, "m AMSL"),
+        ("gps_vel", 3, "m/s, NED"),
+        ("gps_speed", 1, "m/s"),
+        ("gps_cog", 1, "deg"),
+        ("bat_v", 1, "V"),
+        ("bat_i", 1, "A"),
+        ("bat_consumed_mah", 1, "mAh"),
+        ("bat_energy_j", 1, "J"),
+        ("bat_remaining", 1, "%"),
+        ("truth_quat", 4, "-"),
+        ("truth_rates", 3, "rad/s, FRD"),
+        ("truth_lat", 1, "deg"),
+        ("truth_lon", 1, "deg"),
+        ("truth_alt", 1, "m AMSL"),
+        ("truth_vel", 3, "m/s, NED"),
+        ("truth_accel", 3, "m/s^2, FRD"),  # specific force
+        ("truth_tas", 1, "m/s"),
+        ("truth_ias", 1, "m/s"),
+    )
+)
+SV_ACCEL_GYRO_NEW = SAMPLE_LAYOUT["accel_gyro_new"]
+SV_MAG_NEW = SAMPLE_LAYOUT["mag_new"]
+SV_BARO_NEW = SAMPLE_LAYOUT["baro_new"]
+SV_GPS_NEW = SAMPLE_LAYOUT["gps_new"]
+SV_BATTERY_NEW = SAMPLE_LAYOUT["battery_new"]
+SV_ACCEL = SAMPLE_LAYOUT["accel"]
+SV_GYRO = SAMPLE_LAYOUT["gyro"]
+SV_MAG = SAMPLE_LAYOUT["mag"]
+SV_PRESSURE = SAMPLE_LAYOUT["pressure"]
+SV_TEMPERATURE = SAMPLE_LAYOUT["temperature"]
+SV_PRESSURE_ALT = SAMPLE_LAYOUT["pressure_alt"]
+SV_GPS_LAT = SAMPLE_LAYOUT["gps_lat"]
+SV_GPS_LON = SAMPLE_LAYOUT["gps_lon"]
+SV_GPS_ALT = SAMPLE_LAYOUT["gps_alt"]
+SV_GPS_VEL = SAMPLE_LAYOUT["gps_vel"]
+SV_GPS_SPEED = SAMPLE_LAYOUT["gps_speed"]
+SV_GPS_COG = SAMPLE_LAYOUT["gps_cog"]
+SV_BAT_V = SAMPLE_LAYOUT["bat_v"]
+SV_BAT_I = SAMPLE_LAYOUT["bat_i"]
+SV_BAT_CONSUMED_MAH = SAMPLE_LAYOUT["bat_consumed_mah"]
+SV_BAT_ENERGY_J = SAMPLE_LAYOUT["bat_energy_j"]
+SV_BAT_REMAINING = SAMPLE_LAYOUT["bat_remaining"]
+SV_TRUTH_QUAT = SAMPLE_LAYOUT["truth_quat"]
+SV_TRUTH_RATES = SAMPLE_LAYOUT["truth_rates"]
+SV_TRUTH_LAT = SAMPLE_LAYOUT["truth_lat"]
+SV_TRUTH_LON = SAMPLE_LAYOUT["truth_lon"]
+SV_TRUTH_ALT = SAMPLE_LAYOUT["truth_alt"]
+SV_TRUTH_VEL = SAMPLE_LAYOUT["truth_vel"]
+SV_TRUTH_ACCEL = SAMPLE_LAYOUT["truth_accel"]
+SV_TRUTH_TAS = SAMPLE_LAYOUT["truth_tas"]
+SV_TRUTH_IAS = SAMPLE_LAYOUT["truth_ias"]
+SV_SIZE = SAMPLE_LAYOUT.size
 
 # --- sensor state: rates, noise levels, biases, counters (one float array per suite) ---------------
-SS_K = 0  # 5 index of the period each sensor last fired in (-1 never): imu, mag, baro, gps, battery
-SS_PERIOD = 5  # 5 [µs] periods, same order
-SS_LAST_T = 10  # [µs] time of the last sample (-1 none)
-SS_LAST_BAT_T = 11  # [µs] time of the last battery reading (-1 none)
-SS_BAT_CONSUMED_C = 12  # [C] coulomb counter of the measured current
-SS_BAT_ENERGY_J = 13  # [J]
-SS_ACCEL_BIAS = 14  # 3 [m/s^2, FRD]
-SS_GYRO_BIAS = 17  # 3 [rad/s, FRD]
-SS_MAG_NED = 20  # 3 [gauss, NED] Earth field
-SS_SIGMA = 23  # 9 noise std devs: accel, gyro, mag, baro, gps h, gps v, gps vel, battery v, battery i
-SS_ORIGIN = 32  # 5 lat0 [deg], lon0 [deg], alt0 [m], M [m/rad], N cos lat0 [m/rad]
-SS_NOISE_POS = 37  # next unused standard normal in the noise block
-SS_GPS_BIAS = 38  # 3 [m, NED] Gauss-Markov position bias
-SS_BARO_BIAS = 41  # [Pa]
-SS_MAG_BIAS = 42  # 3 [gauss, FRD]
-SS_GM = 45  # 7 per-reading Gauss-Markov factors: phi gps, q gps h, q gps v, phi baro, q baro, phi mag, q mag
-SS_SIZE = 52
+SENSOR_STATE_LAYOUT = Layout(
+    (
+        (
+            "k",
+            5,
+            "-",
+        ),  # index of the period each sensor last fired in (-1 never): imu, mag, baro, gps, battery
+        ("period", 5, "µs"),  # periods, same order
+        ("last_t", 1, "µs"),  # time of the last sample (-1 none)
+        ("last_bat_t", 1, "µs"),  # time of the last battery reading (-1 none)
+        ("bat_consumed_c", 1, "C"),  # coulomb counter of the measured current
+        ("bat_energy_j", 1, "J"),
+        ("accel_bias", 3, "m/s^2, FRD"),
+        ("gyro_bias", 3, "rad/s, FRD"),
+        ("mag_ned", 3, "gauss, NED"),  # Earth field
+        (
+            "sigma",
+            9,
+            "-",
+        ),  # noise std devs: accel, gyro, mag, baro, gps h, gps v, gps vel, battery v, battery i
+        ("origin", 5, "-"),  # lat0 [deg], lon0 [deg], alt0 [m], M [m/rad], N cos lat0 [m/rad]
+        ("noise_pos", 1, "-"),  # next unused standard normal in the noise block
+        ("gps_bias", 3, "m, NED"),  # Gauss-Markov position bias
+        ("baro_bias", 1, "Pa"),
+        ("mag_bias", 3, "gauss, FRD"),
+        (
+            "gm",
+            7,
+            "-",
+        ),  # per-reading Gauss-Markov factors: phi gps, q gps h, q gps v, phi baro, q baro, phi mag, q mag
+    )
+)
+SS_K = SENSOR_STATE_LAYOUT["k"]
+SS_PERIOD = SENSOR_STATE_LAYOUT["period"]
+SS_LAST_T = SENSOR_STATE_LAYOUT["last_t"]
+SS_LAST_BAT_T = SENSOR_STATE_LAYOUT["last_bat_t"]
+SS_BAT_CONSUMED_C = SENSOR_STATE_LAYOUT["bat_consumed_c"]
+SS_BAT_ENERGY_J = SENSOR_STATE_LAYOUT["bat_energy_j"]
+SS_ACCEL_BIAS = SENSOR_STATE_LAYOUT["accel_bias"]
+SS_GYRO_BIAS = SENSOR_STATE_LAYOUT["gyro_bias"]
+SS_MAG_NED = SENSOR_STATE_LAYOUT["mag_ned"]
+SS_SIGMA = SENSOR_STATE_LAYOUT["sigma"]
+SS_ORIGIN = SENSOR_STATE_LAYOUT["origin"]
+SS_NOISE_POS = SENSOR_STATE_LAYOUT["noise_pos"]
+SS_GPS_BIAS = SENSOR_STATE_LAYOUT["gps_bias"]
+SS_BARO_BIAS = SENSOR_STATE_LAYOUT["baro_bias"]
+SS_MAG_BIAS = SENSOR_STATE_LAYOUT["mag_bias"]
+SS_GM = SENSOR_STATE_LAYOUT["gm"]
+SS_SIZE = SENSOR_STATE_LAYOUT.size
 IMU, MAG, BARO, GPS, BATTERY = 0, 1, 2, 3, 4
 NOISE_PER_SAMPLE = 25  # most standard normals one sample can use (6 + 3+3 + 1+1 + 6+3 + 2)
 NOISE_BLOCK = 4096  # standard normals drawn from the Generator at a time
