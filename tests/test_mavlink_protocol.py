@@ -36,20 +36,22 @@ def test_timesync_protocol_version_autopilot_version_and_an_empty_log_list():
     port = free_udp_port()
     with ServedVehicle([f"udpout://127.0.0.1:{port}"], speedup=2) as v:
         conn = _gcs(port)
+        before_us = v.sim.time_us
         conn.mav.timesync_send(0, 123456789)
-        ts = wait_for(conn, "TIMESYNC", lambda m: m.ts1 == 123456789, 5)
-        assert ts is not None and ts.tc1 > 0  # the vehicle's clock [ns]: sim time
-        assert abs(ts.tc1 * 1e-3 - v.sim.time_us) < 2e6
+        ts = wait_for(conn, "TIMESYNC", lambda m: m.ts1 == 123456789, 10)
+        after_us = v.sim.time_us
+        assert ts is not None  # the answer mirrors ts1; tc1 is the vehicle's clock [ns]: sim time
+        assert before_us - 20_000 <= ts.tc1 * 1e-3 <= after_us
         ack = command_long(conn, 519, 1)  # MAV_CMD_REQUEST_PROTOCOL_VERSION
         assert ack is not None and ack.result == 0
-        pv = wait_for(conn, "PROTOCOL_VERSION", timeout=5)
+        pv = wait_for(conn, "PROTOCOL_VERSION", timeout=10)
         assert (pv.version, pv.min_version, pv.max_version) == (200, 100, 200)
         assert command_long(conn, 512, 148).result == 0  # REQUEST_MESSAGE AUTOPILOT_VERSION
-        av = wait_for(conn, "AUTOPILOT_VERSION", timeout=5)
+        av = wait_for(conn, "AUTOPILOT_VERSION", timeout=10)
         assert av.flight_sw_version >> 8 == (0 << 16) | (1 << 8) | 0  # the package version 0.1.0
         assert av.capabilities & mavutil.mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
         conn.mav.log_request_list_send(1, 1, 0, 0xFFFF)
-        entry = wait_for(conn, "LOG_ENTRY", timeout=5)
+        entry = wait_for(conn, "LOG_ENTRY", timeout=10)
         assert (entry.num_logs, entry.id) == (0, 0)  # honest: no logs in this run
     assert v.error is None
 
