@@ -474,7 +474,7 @@ class EmbeddedAutopilotBackend:
                 sim.rot,
                 sim.ocv_soc,
                 sim.ocv_v,
-                sensors._tv,
+                sensors.truth_values,
                 sensors.state,
                 sensors.values,
                 noise,

@@ -612,7 +612,7 @@ class SensorSuite:
         self.values = np.full(SV_SIZE, math.nan)
         self.values[SV_BAT_CONSUMED_MAH] = self.values[SV_BAT_ENERGY_J] = 0.0
         self.noise = np.zeros(0)
-        self._tv = np.zeros(TV_SIZE)
+        self.truth_values = np.zeros(TV_SIZE)  # the truth vector (TV_*) the model reads
 
     @property
     def consumed_charge_c(self) -> float:
@@ -634,7 +634,7 @@ class SensorSuite:
 
     def sample(self, truth: GroundTruth) -> SensorSample:
         """Readings at ``truth.time_us`` [µs]: new ones for the sensors that are due, others held."""
-        tv = self._tv
+        tv = self.truth_values
         tv[TV_POS : TV_POS + 3] = truth.position_ned_m
         tv[TV_VEL : TV_VEL + 3] = truth.velocity_ned_m_s
         tv[TV_ACC : TV_ACC + 3] = truth.acceleration_ned_m_s2
@@ -654,7 +654,7 @@ class SensorSuite:
 
     def sample_state(self, t_us: int, x: np.ndarray, aux: np.ndarray, p: np.ndarray) -> SensorSample:
         """Readings at ``t_us`` [µs] straight from the kernel arrays (no GroundTruth snapshot)."""
-        if sense_state(t_us, x, aux, p, self._tv, self.state, self.values, self.ensure_noise()):
+        if sense_state(t_us, x, aux, p, self.truth_values, self.state, self.values, self.ensure_noise()):
             self._backwards(t_us)
         return self.current_sample(t_us)
 
@@ -666,7 +666,7 @@ class SensorSuite:
         """The SensorSample of the last :func:`sense` call (taken at ``t_us`` [µs]), on its own buffer."""
         v = self.values.copy()
         f = v.tolist()
-        tv = self._tv
+        tv = self.truth_values
         p = self.params
         return SensorSample(
             time_us=t_us,

@@ -132,9 +132,9 @@ def fly_to(nav: Any, item: MissionItem, pos: np.ndarray) -> bool:
     """Set-point to the item's position (its yaw when given); True once within the acceptance."""
     s = nav.state
     p = s.params
-    if nav._wp_target is None:
-        nav._wp_target = nav._item_target(item, pos)
-    t = nav._wp_target
+    if nav.item_target_ned is None:
+        nav.item_target_ned = nav.item_target(item, pos)
+    t = nav.item_target_ned
     s.sp.speed_xy = s.xy_speed()
     s.sp.pos = t.copy()
     s.sp.vel = nan3()
@@ -148,9 +148,9 @@ def fly_to(nav: Any, item: MissionItem, pos: np.ndarray) -> bool:
 
 def _hold_for(nav: Any, time_us: int, seconds: float) -> bool:
     """Start (once) and test a hold of ``seconds``; True when it is over."""
-    if nav._hold_until_us is None:
-        nav._hold_until_us = time_us + round(max(seconds, 0.0) * 1e6)
-    return time_us >= nav._hold_until_us
+    if nav.item_hold_until_us is None:
+        nav.item_hold_until_us = time_us + round(max(seconds, 0.0) * 1e6)
+    return time_us >= nav.item_hold_until_us
 
 
 def loiter_unlim(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
@@ -159,17 +159,17 @@ def loiter_unlim(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> 
 
 
 def loiter_time(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
-    if nav._hold_until_us is None and not fly_to(nav, item, pos):
+    if nav.item_hold_until_us is None and not fly_to(nav, item, pos):
         return False
     if _hold_for(nav, time_us, _fin(item.param1, 0.0)):
-        nav._mission_advance()
+        nav.advance_item()
         return NEXT_ITEM
     return False
 
 
 def loiter_to_alt(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
     if fly_to(nav, item, pos):
-        nav._mission_advance()
+        nav.advance_item()
         return NEXT_ITEM
     return False
 
@@ -180,9 +180,9 @@ def loiter_turns(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> 
     radius = _fin(item.param3, 0.0)
     turns = max(_fin(item.param1, 1.0), 0.0)
     _beyond_px4(nav, item, f"{turns:g} turn(s) of {abs(radius):g} m")
-    if nav._wp_target is None:
-        nav._wp_target = nav._item_target(item, pos)
-    c = nav._wp_target
+    if nav.item_target_ned is None:
+        nav.item_target_ned = nav.item_target(item, pos)
+    c = nav.item_target_ned
     if abs(radius) < orbit_geom.RADIUS_MIN_M or turns == 0.0:
         return loiter_to_alt(nav, item, time_us, pos)
     if st.circle is None:
@@ -206,7 +206,7 @@ def loiter_turns(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> 
         st.circle_t0_us = time_us
     t = (time_us - st.circle_t0_us) * 1e-6
     if orbit_geom.arc_length(o, t) >= turns * 2.0 * math.pi * o.radius:
-        nav._mission_advance()
+        nav.advance_item()
         return NEXT_ITEM
     p = s.params
     osp = orbit_geom.setpoint(o, t, p["MPC_XY_VEL_P_ACC"], p["MPC_XY_VEL_D_ACC"])
@@ -218,11 +218,11 @@ def loiter_turns(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> 
 
 def condition_delay(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
     delay = _fin(item.param1, 0.0)
-    if nav._hold_until_us is None:
+    if nav.item_hold_until_us is None:
         _beyond_px4(nav, item, f"a {delay:g} s hold")
         nav.state.hold_here()
     if _hold_for(nav, time_us, delay):
-        nav._mission_advance()
+        nav.advance_item()
         return NEXT_ITEM
     return False
 
@@ -244,7 +244,7 @@ def condition_yaw(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) ->
     if err < math.radians(s.params["MIS_YAW_ERR"]) or (
         timeout > 0 and time_us - st.yaw_t0_us >= timeout * 1e6
     ):
-        nav._mission_advance()
+        nav.advance_item()
         return NEXT_ITEM
     return False
 
@@ -256,13 +256,13 @@ def do_jump(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> objec
     if 0 <= target < len(nav.mission) and done < repeat:
         st.jump_counts[item.seq] = done + 1
         nav.state.event(MAV_SEVERITY_INFO, f"Mission: jump to item {target} ({done + 1} of {repeat})")
-        nav._mission_reached.append(item.seq)
+        nav.mark_reached(item.seq)
         nav.mission_seq = target
-        nav._wp_target = None
-        nav._hold_until_us = None
+        nav.item_target_ned = None
+        nav.item_hold_until_us = None
         st.step_reset()
         return NEXT_ITEM
-    nav._mission_advance()
+    nav.advance_item()
     return NEXT_ITEM
 
 
@@ -286,7 +286,7 @@ def set_roi(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> objec
     else:  # DO_SET_ROI_NONE, or DO_SET_ROI mode NONE (PX4 ignores the WPNEXT/WPINDEX modes for yaw)
         st.roi_ne = None
         nav.state.event(MAV_SEVERITY_INFO, f"Mission item {item.seq}: ROI none")
-    nav._mission_advance()
+    nav.advance_item()
     return NEXT_ITEM
 
 
@@ -306,7 +306,7 @@ def set_home(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> obje
         s.event(
             MAV_SEVERITY_INFO, f"Mission item {item.seq}: home set to {h[0]:.7f}, {h[1]:.7f}, {h[2]:.1f} m"
         )
-    nav._mission_advance()
+    nav.advance_item()
     return NEXT_ITEM
 
 
@@ -317,7 +317,7 @@ def payload(nav: Any, item: MissionItem, time_us: int, pos: np.ndarray) -> objec
     nav.state.event(
         MAV_SEVERITY_INFO, f"Mission item {item.seq}: {PAYLOAD_COMMANDS[item.command]} ({params})"
     )
-    nav._mission_advance()
+    nav.advance_item()
     return NEXT_ITEM
 
 

@@ -66,8 +66,9 @@ class Navigator:
         self.mission_seq = 0
         self.mission_state = MISSION_STATE_NO_MISSION
         self._mission_reached: list[int] = []
-        self._wp_target: np.ndarray | None = None
-        self._hold_until_us: int | None = None
+        # the current item's state (mission item handlers, here and in mission_items.py)
+        self.item_target_ned: np.ndarray | None = None  # [m] where the item flies to, once computed
+        self.item_hold_until_us: int | None = None  # [µs] end of its hold / delay, once started
         self.items = mission_items.ItemState()  # DO_JUMP counts, ROI, the current loiter/yaw item
         # orbit; orbit_t0_us None = still flying to the circle
         self.orbit: orbit_geom.Orbit | None = None
@@ -102,8 +103,8 @@ class Navigator:
             self.phase = "climb"
         elif mode == MISSION:
             self.mission_state = MISSION_STATE_ACTIVE
-            self._wp_target = None
-            self._hold_until_us = None
+            self.item_target_ned = None
+            self.item_hold_until_us = None
             self.phase = "takeoff" if s.landed else ""
             s.hold_here()
         s.event(MAV_SEVERITY_INFO, f"Mode {MODE_NAMES.get(mode, str(mode))}")
@@ -298,8 +299,8 @@ class Navigator:
         self.mission = list(items)
         self.mission_seq = 0
         self.mission_state = MISSION_STATE_NOT_STARTED if items else MISSION_STATE_NO_MISSION
-        self._wp_target = None
-        self._hold_until_us = None
+        self.item_target_ned = None
+        self.item_hold_until_us = None
         self.items.reset()
         return ACCEPTED
 
@@ -310,8 +311,8 @@ class Navigator:
                 MAV_RESULT_DENIED, f"Mission seq {seq} out of range 0..{len(self.mission) - 1}"
             )
         self.mission_seq = int(seq)
-        self._wp_target = None
-        self._hold_until_us = None
+        self.item_target_ned = None
+        self.item_hold_until_us = None
         self.items.step_reset()
         if self.mission_state == MISSION_STATE_COMPLETE:
             self.mission_state = MISSION_STATE_PAUSED
@@ -328,7 +329,7 @@ class Navigator:
         out, self._mission_reached = self._mission_reached, []
         return out
 
-    def _item_target(self, item: MissionItem, pos: np.ndarray) -> np.ndarray:
+    def item_target(self, item: MissionItem, pos: np.ndarray) -> np.ndarray:
         """NED target [m] of a mission item (NaN/zero lat-lon keeps the current horizontal position)."""
         s = self.state
         home = s.home_ned()
@@ -354,11 +355,16 @@ class Navigator:
                 t[2] = home[2] - item.z
         return t
 
-    def _mission_advance(self) -> None:
+    def mark_reached(self, seq: int) -> None:
+        """Item ``seq`` is reached (MISSION_ITEM_REACHED, :meth:`pop_mission_reached`)."""
+        self._mission_reached.append(seq)
+
+    def advance_item(self) -> None:
+        """The current item is done: the next one is current (or the mission is complete)."""
         self._mission_reached.append(self.mission_seq)
         self.mission_seq += 1
-        self._wp_target = None
-        self._hold_until_us = None
+        self.item_target_ned = None
+        self.item_hold_until_us = None
         self.items.step_reset()
         if self.mission_seq >= len(self.mission):
             self.mission_state = MISSION_STATE_COMPLETE
@@ -388,7 +394,7 @@ class Navigator:
             item = self.mission[self.mission_seq]
             handler = self._ITEM_HANDLERS.get(item.command)
             if handler is None:  # unknown items were refused by set_mission; skip defensively
-                self._mission_advance()
+                self.advance_item()
                 continue
             verdict = handler(self, item, time_us, pos)
             if verdict is not _NEXT_ITEM:
@@ -401,48 +407,48 @@ class Navigator:
     def _item_change_speed(self, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
         if math.isfinite(item.param2) and item.param2 > 0:
             self.state.speed_override = float(item.param2)
-        self._mission_advance()
+        self.advance_item()
         return _NEXT_ITEM
 
     def _item_return(self, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
-        self._mission_advance()
+        self.advance_item()
         self.enter(RTL)
         return False
 
     def _item_delay(self, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
-        if self._hold_until_us is None:
+        if self.item_hold_until_us is None:
             self.state.hold_here()
             delay = item.param1 if math.isfinite(item.param1) else 0.0
-            self._hold_until_us = time_us + round(max(delay, 0.0) * 1e6)
-        if time_us >= self._hold_until_us:
-            self._mission_advance()
+            self.item_hold_until_us = time_us + round(max(delay, 0.0) * 1e6)
+        if time_us >= self.item_hold_until_us:
+            self.advance_item()
             return _NEXT_ITEM
         return False
 
     def _item_takeoff(self, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
         s = self.state
         p = s.params
-        if self._wp_target is None:
+        if self.item_target_ned is None:
             alt = item.z if math.isfinite(item.z) else p["MIS_TAKEOFF_ALT"]
-            self._wp_target = np.array([pos[0], pos[1], s.home_ned()[2] - alt])
+            self.item_target_ned = np.array([pos[0], pos[1], s.home_ned()[2] - alt])
             if item.frame in GLOBAL_FRAMES:
-                self._wp_target = self._item_target(item, pos)
-                self._wp_target[0], self._wp_target[1] = pos[0], pos[1]
+                self.item_target_ned = self.item_target(item, pos)
+                self.item_target_ned[0], self.item_target_ned[1] = pos[0], pos[1]
         s.sp.climb_max = p["MPC_TKO_SPEED"]
-        s.sp.pos = self._wp_target.copy()
+        s.sp.pos = self.item_target_ned.copy()
         s.sp.vel = nan3()
-        if abs(pos[2] - self._wp_target[2]) < TAKEOFF_ACC_M:
-            self._mission_advance()
+        if abs(pos[2] - self.item_target_ned[2]) < TAKEOFF_ACC_M:
+            self.advance_item()
             return _NEXT_ITEM
         return True
 
     def _item_land(self, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
         s = self.state
         sp = s.sp
-        if self._wp_target is None:
-            self._wp_target = self._item_target(item, pos)
+        if self.item_target_ned is None:
+            self.item_target_ned = self.item_target(item, pos)
             self.phase = "approach"
-        t = self._wp_target
+        t = self.item_target_ned
         if self.phase == "approach":
             sp.speed_xy = s.xy_speed()
             sp.pos = np.array([t[0], t[1], pos[2] if not math.isfinite(sp.pos[2]) else sp.pos[2]])
@@ -453,28 +459,28 @@ class Navigator:
             self._land_setpoint()
             sp.pos[0], sp.pos[1] = t[0], t[1]
             if s.landed:
-                self._mission_advance()
+                self.advance_item()
         return False
 
     def _item_waypoint(self, item: MissionItem, time_us: int, pos: np.ndarray) -> object:
         s = self.state
         p = s.params
         sp = s.sp
-        if self._wp_target is None:
-            self._wp_target = self._item_target(item, pos)
-        t = self._wp_target
+        if self.item_target_ned is None:
+            self.item_target_ned = self.item_target(item, pos)
+        t = self.item_target_ned
         sp.speed_xy = s.xy_speed()
         sp.pos = t.copy()
         sp.vel = nan3()
         if math.isfinite(item.param4):
             sp.yaw = math.radians(item.param4)
         acc = item.param2 if math.isfinite(item.param2) and item.param2 > 0 else p["NAV_ACC_RAD"]
-        if self._hold_until_us is None:
+        if self.item_hold_until_us is None:
             if math.hypot(pos[0] - t[0], pos[1] - t[1]) < acc and abs(pos[2] - t[2]) < p["NAV_MC_ALT_RAD"]:
                 hold = item.param1 if math.isfinite(item.param1) else 0.0
-                self._hold_until_us = time_us + round(max(hold, 0.0) * 1e6)
-        if self._hold_until_us is not None and time_us >= self._hold_until_us:
-            self._mission_advance()
+                self.item_hold_until_us = time_us + round(max(hold, 0.0) * 1e6)
+        if self.item_hold_until_us is not None and time_us >= self.item_hold_until_us:
+            self.advance_item()
             return _NEXT_ITEM
         return False
 
