@@ -3,7 +3,9 @@
 1. The same sweep (``--cases`` endurance flights of ``--sim-seconds`` each, payload varied) runs on a
    local Dask cluster of 1 worker and then of 2 (fresh output folders, so nothing is skipped).
    Cluster start-up and the workers' warm-up (kernel load) are timed apart; cases/s counts from the
-   first case submitted to the last row written. Efficiency = rate(2) / (2 x rate(1)).
+   first case submitted to the last row written. Efficiency = rate(2) / (2 x rate(1)) on the wall
+   clock; on a shared machine (another process on the cores) it also prints each case's CPU time and
+   the share of the workers' time spent in cases, and the rate that gives with a free core each.
 2. The batch path (``sitl.sweep.batch.VehicleBatch`` -> ``vehicle.kernel.step_batch``): ``--vehicles``
    hovering vehicles stepped together in one compiled call, against the same vehicles stepped one
    ``Simulation.step`` call each. Vehicle-steps per CPU second of this process (one core).
@@ -53,12 +55,13 @@ def sweep_rate(n_cases: int, sim_seconds: float, workers: int, folder: Path) -> 
         t2 = time.perf_counter()
         futures = [client.submit(run_case, files, c.index, c.id, c.values, pure=False) for c in cases]
         store = SweepStore(spec.out_dir)
-        walls = []
+        walls, cpus = [], []
         for fut in as_completed(futures):
             row = fut.result()
             if row["status"] != "ok":
                 raise RuntimeError(f"bench case failed: {row['error']}")
             walls.append(row["wall_s"])
+            cpus.append(row["cpu_s"])
             store.append(row)
         t3 = time.perf_counter()
         store.close()
@@ -72,6 +75,9 @@ def sweep_rate(n_cases: int, sim_seconds: float, workers: int, folder: Path) -> 
         "run_s": t3 - t2,
         "cases_per_s": len(cases) / (t3 - t2),
         "case_wall_s": sum(walls) / len(walls),
+        "case_cpu_s": sum(cpus) / len(cpus),
+        # the share of the workers' time spent inside cases (the rest: scheduling, transfer, idle)
+        "busy": sum(walls) / (n * (t3 - t2)),
     }
 
 
@@ -132,12 +138,21 @@ def main() -> int:
         for r in (r1, r2):
             print(
                 f"dask          {r['workers']} worker(s): {args.cases} cases of {args.sim_seconds:.0f} s in "
-                f"{r['run_s']:.1f} s -> {r['cases_per_s']:.3f} cases/s (mean case {r['case_wall_s']:.2f} s); "
+                f"{r['run_s']:.1f} s -> {r['cases_per_s']:.3f} cases/s (mean case "
+                f"{r['case_wall_s']:.2f} s wall, {r['case_cpu_s']:.2f} s CPU; workers busy {r['busy']:.0%}); "
                 f"cluster start {r['cluster_s']:.1f} s, warm-up {r['warm_s']:.1f} s"
             )
         eff = r2["cases_per_s"] / (2.0 * r1["cases_per_s"])
         speedup = r2["cases_per_s"] / r1["cases_per_s"]
-        print(f"scaling       2 workers / 1 worker = {speedup:.2f}x, efficiency {eff:.0%}")
+        print(f"scaling       2 workers / 1 worker = {speedup:.2f}x, efficiency {eff:.0%} (wall clock)")
+        # with a free core per worker a case takes its CPU time: what the cluster then delivers
+        free = [r["workers"] * r["busy"] / r["case_cpu_s"] for r in (r1, r2)]
+        print(
+            f"per CPU       a case costs {r1['case_cpu_s']:.2f} s CPU on 1 worker, "
+            f"{r2['case_cpu_s']:.2f} s on 2; "
+            f"with a free core per worker: {free[0]:.2f} -> {free[1]:.2f} cases/s, efficiency "
+            f"{free[1] / (2 * free[0]):.0%}"
+        )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 

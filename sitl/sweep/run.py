@@ -47,7 +47,7 @@ def run_case(files: CaseFiles, index: int, case_id: str, values: Mapping[str, An
     """Fly one case on this process; its journal row (never raises for a failing case)."""
     from sitl.endurance import run_endurance
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     row: dict[str, Any] = {"case_id": case_id, "case_index": index, "worker": _worker_name()}
     try:
         result = run_endurance(case_scenario(files, values))
@@ -63,7 +63,9 @@ def run_case(files: CaseFiles, index: int, case_id: str, values: Mapping[str, An
     d["n_events"] = len(result.events)
     row.update(d)
     wall = time.perf_counter() - t0
-    row.update(status="ok", error=None, wall_s=wall, flight_wall_s=result.wall_s)
+    row.update(
+        status="ok", error=None, wall_s=wall, cpu_s=time.process_time() - c0, flight_wall_s=result.wall_s
+    )
     row["real_time_factor"] = result.sim_time_s / result.wall_s if result.wall_s > 0 else None
     return row
 

@@ -8,7 +8,8 @@ sweep, in case order, with its inputs, figures, requirement verdicts (evaluated 
 figures, so changing a requirement needs no re-run), wall time and error text.
 
 Columns: ``case_index``, ``case_id``, one per varied field (named as in the sweep file),
-``status`` (``ok`` | ``error``), ``error`` (one line), ``wall_s``, ``worker``, the endurance figures
+``status`` (``ok`` | ``error``), ``error`` (one line), ``wall_s`` and ``cpu_s`` (the worker
+process's CPU time) of the case, ``worker``, the endurance figures
 (``sitl.endurance.EnduranceResult`` keys: ``flight_time_s``, ``min_voltage_v``, ``soc_at_touchdown``,
 ``energy_battery_j``, ``end_reason``, ...; ``threshold_<name>_s`` for the battery warnings;
 ``flight_time_min``), one ``req.<name>`` (bool) and ``req.<name>.margin`` (in the requirement's
