@@ -14,6 +14,9 @@ from common.jit import njit
 BATTERY_IDEAL = 0
 BATTERY_SHEPHERD = 1
 BATTERY_THEVENIN = 2
+# a model outside the kernel (an imported FMU): its terminal voltage, the current it was computed
+# at and its SoC are parameters set before each step; EMF = voltage + R0 * current (kernel.py)
+BATTERY_EXTERNAL = 3
 
 # Shepherd's K/SoC term diverges at empty; below this SoC the pack is treated as exhausted.
 SHEPHERD_MIN_SOC = 1e-3

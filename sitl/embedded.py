@@ -448,6 +448,8 @@ class EmbeddedAutopilotBackend:
         lead = (time_us - sim.time_us) // dt_us  # physics steps to the first tick
         if not self._script_done or self._last is None or n <= 0 or lead < 0:
             return 0
+        if sim.external_battery is not None:  # every physics step couples an imported battery FMU
+            return 0
         ap = self.autopilot
         state = ap.control_tick_state()
         if state is None:

@@ -300,6 +300,49 @@ SCHEMA: tuple[FieldSpec, ...] = (
         description="DC/DC converter to the 5 V rail",
     ),
     FieldSpec("powertrain.initial_soc", "float", 1.0, _UNIT, description="initial battery state of charge"),
+    # an imported battery model (bridges/fmi/import_battery.py) in place of the built-in pack
+    FieldSpec(
+        "powertrain.battery_fmu",
+        "str",
+        None,
+        description="FMI 2.0 co-simulation FMU of the battery, path relative to the scenario file "
+        "(absent: the built-in pack); its variables are checked when the simulation starts",
+    ),
+    FieldSpec(
+        "powertrain.battery_fmu_current", "str", "current", description="battery FMU input: current [A]"
+    ),
+    FieldSpec(
+        "powertrain.battery_fmu_temperature",
+        "str",
+        "temperature",
+        description="battery FMU input: pack temperature [K or degC]; \"\" if it has none",
+    ),
+    FieldSpec(
+        "powertrain.battery_fmu_voltage", "str", "voltage", description="battery FMU output: terminal voltage [V]"
+    ),
+    FieldSpec("powertrain.battery_fmu_soc", "str", "soc", description="battery FMU output: state of charge [1]"),
+    FieldSpec(
+        "powertrain.battery_fmu_resistance_ohm",
+        "float",
+        0.0,
+        Range(0.0, 10.0),
+        unit="ohm",
+        description="series resistance the bus solve puts behind the FMU's terminal voltage",
+    ),
+    FieldSpec(
+        "powertrain.battery_fmu_step_s",
+        "float",
+        None,
+        Range(0.0, 1.0, lo_open=True),
+        unit="s",
+        description="coupling interval of the battery FMU, a multiple of the physics step (absent: one step)",
+    ),
+    FieldSpec(
+        "powertrain.battery_fmu_start",
+        "number_table",
+        {},
+        description="start values of the battery FMU's parameters (name = number)",
+    ),
     # [clock]
     FieldSpec(
         "clock.mode",
@@ -532,6 +575,14 @@ class PowertrainChoice:
     battery: str | None  # "ideal" | "shepherd" | "thevenin" | None = the airframe file's model
     converter: str  # "none" | "averaged" | "switched"
     initial_soc: float  # [-] 0..1
+    battery_fmu: str | None = None  # imported battery FMU (path as written), None = built-in pack
+    battery_fmu_current: str = "current"  # FMU variable names
+    battery_fmu_temperature: str = "temperature"  # "" = the FMU has no temperature input
+    battery_fmu_voltage: str = "voltage"
+    battery_fmu_soc: str = "soc"
+    battery_fmu_resistance_ohm: float = 0.0  # [ohm]
+    battery_fmu_step_s: float | None = None  # [s], None = one physics step
+    battery_fmu_start: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

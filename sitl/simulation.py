@@ -39,6 +39,7 @@ from vehicle.layout import (
     N_ROTORS,
     P_ARMED,
     P_BAT_CAP,
+    P_BAT_EXT_SOC,
     P_BAT_NS,
     P_BAT_SOC0,
     P_EXT_FORCE,
@@ -112,6 +113,14 @@ class Simulation:
         self.airframe = airframe if airframe is not None else load_airframe(scenario.airframe_path)
         self.choice = model_choice(scenario, self.airframe)
         self.p, self.rot, self.ocv_soc, self.ocv_v = build_parameters(self.airframe, self.choice)
+        # an imported battery FMU (bridges/fmi) in place of the built-in pack: the kernel runs its
+        # "external" battery model and every physics step goes through the FMU's coupling
+        self.external_battery = None
+        if scenario.powertrain.battery_fmu:
+            from bridges.fmi.import_battery import open_battery_fmu
+
+            self.external_battery = open_battery_fmu(scenario)
+            self.external_battery.attach(self.p)
         init = scenario.initial
         self.x = initial_state(
             init.position_ned_m,
@@ -193,7 +202,10 @@ class Simulation:
 
     # --- stepping -------------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps in one compiled call."""
+        """Advance ``n`` physics steps in one compiled call (with a battery FMU: one per coupling)."""
+        if self.external_battery is not None:
+            self.external_battery.step(self, n)
+            return
         self.time_us = step_many(
             self.x, self.aux, self.p, self.rot, self.ocv_soc, self.ocv_v, self.time_us, self.physics_dt_us, n
         )
@@ -201,7 +213,9 @@ class Simulation:
     # --- outputs --------------------------------------------------------------------------------
     @property
     def soc(self) -> float:
-        """Battery state of charge [-]."""
+        """Battery state of charge [-] (an imported battery FMU's own, when there is one)."""
+        if self.external_battery is not None:
+            return float(self.p[P_BAT_EXT_SOC])
         return state_of_charge(self.p[P_BAT_SOC0], self.x[X_CHARGE], self.p[P_BAT_CAP])
 
     def hover(self) -> HoverPoint:

@@ -67,3 +67,23 @@ def fmu_instances(path: str | Path, n: int = 1) -> Iterator[list[Instance]]:
                 pass
             inst.fmu.freeInstance()
         shutil.rmtree(unzipped, ignore_errors=True)
+
+
+MODELS = Path(__file__).resolve().parent / "fmu_models"
+
+
+def build_fmu(model: str, dest: Path, **newargs: Any) -> Path:
+    """Build ``tests/fmu_models/<model>.py`` into ``dest`` (a .fmu path) with pythonfmu.
+
+    ``newargs`` replace defaults of the model's ``__init__`` (build-time variants)."""
+    import sys
+
+    from pythonfmu import FmuBuilder
+
+    script = MODELS / f"{model}.py"
+    try:
+        return Path(FmuBuilder.build_FMU(script, dest=dest, newargs=newargs or None))
+    finally:
+        sys.modules.pop(model, None)
+        if str(MODELS) in sys.path:
+            sys.path.remove(str(MODELS))

@@ -22,6 +22,7 @@ import numpy as np
 
 from common.jit import njit
 from powertrain.battery import (
+    BATTERY_EXTERNAL,
     BATTERY_IDEAL,
     open_circuit_voltage,
     rc_branch_derivative,
@@ -57,6 +58,9 @@ from vehicle.layout import (
     P_BAT_C2,
     P_BAT_CAP,
     P_BAT_CUT_DELAY,
+    P_BAT_EXT_I,
+    P_BAT_EXT_SOC,
+    P_BAT_EXT_V,
     P_BAT_K,
     P_BAT_MODEL,
     P_BAT_NS,
@@ -341,10 +345,14 @@ def _electrical_step(
         aux[A_DUTY + k] = 0.0
 
     for sub in range(n_sub):
-        soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
-        ocv = open_circuit_voltage(
-            battery_model, soc, ns, p[P_BAT_VIDEAL], p[P_BAT_VMAX], p[P_BAT_K], ocv_soc, ocv_v
-        )
+        if battery_model == BATTERY_EXTERNAL:
+            # an imported model's terminal voltage with the ohmic drop the bus solve takes off again
+            ocv = p[P_BAT_EXT_V] + r_series * p[P_BAT_EXT_I]
+        else:
+            soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
+            ocv = open_circuit_voltage(
+                battery_model, soc, ns, p[P_BAT_VIDEAL], p[P_BAT_VMAX], p[P_BAT_K], ocv_soc, ocv_v
+            )
         if cut:
             ocv = 0.0
         emf = ocv - x[X_RC] - x[X_RC + 1]
@@ -509,7 +517,10 @@ def _electrical_step(
 
     # pack protection: terminal cell voltage below the minimum for longer than the delay
     if battery_model != BATTERY_IDEAL and not cut:
-        soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
+        if battery_model == BATTERY_EXTERNAL:
+            soc = p[P_BAT_EXT_SOC]
+        else:
+            soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
         if v_min_step / ns < p[P_BAT_VMIN] or soc <= 0.0:
             aux[A_LOW_T] += dt
         else:

@@ -127,6 +127,10 @@ PARAM_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("load_resistance", 1, "ohm"),  # resistive loads on the rail (<= 0: none)
     ("armed", 1, "bool"),
     ("ground_contact", 1, "bool"),
+    # battery model "external" (an imported FMU, bridges/fmi): set from Python before each step
+    ("battery_external_voltage", 1, "V"),  # terminal voltage the model gave ...
+    ("battery_external_current", 1, "A"),  # ... at this current
+    ("battery_external_soc", 1, "-"),
 )
 PARAM_LAYOUT = Layout(PARAM_FIELDS)
 PARAM = PARAM_LAYOUT.offsets
@@ -184,6 +188,9 @@ P_LOAD_P = _p("load_power")
 P_LOAD_R = _p("load_resistance")
 P_ARMED = _p("armed")
 P_CONTACT = _p("ground_contact")
+P_BAT_EXT_V = _p("battery_external_voltage")
+P_BAT_EXT_I = _p("battery_external_current")
+P_BAT_EXT_SOC = _p("battery_external_soc")
 
 # --- rotor table: one row per rotor (PX4 order) ---------------------------------------------------
 ROTOR_FIELDS: tuple[tuple[str, int, str], ...] = (
@@ -260,5 +267,5 @@ A_BROWNOUT = _a("brownout_steps")
 A_THROTTLE = _a("throttle")
 
 MOTOR_MODELS = {"ideal": 0, "dc": 1, "dc_locked": 2}
-BATTERY_MODELS = {"ideal": 0, "shepherd": 1, "thevenin": 2}
+BATTERY_MODELS = {"ideal": 0, "shepherd": 1, "thevenin": 2, "external": 3}
 CONVERTER_MODELS = {"none": 0, "averaged": 1, "switched": 2}

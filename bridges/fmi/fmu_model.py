@@ -18,13 +18,14 @@ import math
 import tomllib
 from pathlib import Path
 from typing import Any
-from xml.etree.ElementTree import Element, SubElement
+from xml.etree.ElementTree import Element
 
 import numpy as np
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer
 from pythonfmu.enums import Fmi2Status
 
-from bridges.fmi.variables import ALL, BASE_UNITS, FmuVariable
+from bridges.fmi.slave_xml import RealWithUnit, complete_model_description
+from bridges.fmi.variables import ALL, FmuVariable
 from sitl.scenario import scenario_from_dict
 from sitl.simulation import Simulation
 from vehicle.layout import AUX, PARAM, STATE
@@ -38,22 +39,6 @@ _CAUSALITY = {
 }
 # a communication point may carry float noise (FMPy adds up step sizes): tolerated up to 1 ns
 _TIME_TOLERANCE_US = 1e-3
-
-
-class _RealWithUnit(Real):
-    """pythonfmu's Real with the ``unit``/``min``/``max`` attributes FMI 2.0 allows on it."""
-
-    def __init__(self, name: str, unit: str, minimum: float | None, maximum: float | None, **kw: Any):
-        super().__init__(name, **kw)
-        self._extra = {"unit": unit, "min": minimum, "max": maximum}
-
-    def to_xml(self) -> Element:
-        node = super().to_xml()
-        real = node.find("Real")
-        for key, value in self._extra.items():
-            if value is not None and value != "":
-                real.set(key, value if isinstance(value, str) else f"{value:.16g}")
-        return node
 
 
 class QuadsitlVehicle(Fmi2Slave):
@@ -95,7 +80,7 @@ class QuadsitlVehicle(Fmi2Slave):
             kw["variability"] = Fmi2Variability.continuous
         if v.integer:
             return Integer(v.name, getter=getter, setter=setter, **kw)
-        return _RealWithUnit(v.name, v.unit, v.minimum, v.maximum, getter=getter, setter=setter, **kw)
+        return RealWithUnit(v.name, v.unit, v.minimum, v.maximum, getter=getter, setter=setter, **kw)
 
     def _getter(self, v: FmuVariable) -> Any:
         if v.causality != "output":
@@ -113,19 +98,7 @@ class QuadsitlVehicle(Fmi2Slave):
 
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
         """modelDescription with the unit definitions and initial unknowns pythonfmu leaves out."""
-        root = super().to_xml(model_options or {})
-        units = Element("UnitDefinitions")
-        for name in sorted({v.unit for v in ALL if not v.integer}):
-            unit = SubElement(units, "Unit", {"name": name})
-            SubElement(unit, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[name].items()})
-        cosim = root.find("CoSimulation")
-        root.insert(list(root).index(cosim) + 1, units)
-        structure = root.find("ModelStructure")
-        outputs = structure.find("Outputs")
-        initial = SubElement(structure, "InitialUnknowns")
-        for unknown in outputs:
-            SubElement(initial, "Unknown", {"index": unknown.get("index")})
-        return root
+        return complete_model_description(super().to_xml(model_options or {}), self.vars.values())
 
     # --- simulation
     def _build(self) -> None:

@@ -178,16 +178,3 @@ OUTPUTS: tuple[FmuVariable, ...] = (
 )
 
 ALL: tuple[FmuVariable, ...] = INPUTS + PARAMETERS + OUTPUTS
-
-# FMI 2.0 UnitDefinitions: SI base-unit exponents of every unit the variables use
-BASE_UNITS: dict[str, dict[str, int]] = {
-    "1": {},
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "rad/s": {"rad": 1, "s": -1},
-    "kg": {"kg": 1},
-    "K": {"K": 1},
-    "A": {"A": 1},
-    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
-    "s": {"s": 1},
-}
