@@ -318,9 +318,9 @@ SCHEMA: tuple[FieldSpec, ...] = (
         description="battery FMU input: pack temperature [K or degC]; \"\" if it has none",
     ),
     FieldSpec(
-        "powertrain.battery_fmu_voltage", "str", "voltage", description="battery FMU output: terminal voltage [V]"
+        "powertrain.battery_fmu_voltage", "str", "voltage", description="battery FMU output: terminal V [V]"
     ),
-    FieldSpec("powertrain.battery_fmu_soc", "str", "soc", description="battery FMU output: state of charge [1]"),
+    FieldSpec("powertrain.battery_fmu_soc", "str", "soc", description="battery FMU output: SoC [1]"),
     FieldSpec(
         "powertrain.battery_fmu_resistance_ohm",
         "float",
