@@ -187,6 +187,10 @@ def run_scenario(
     sim = Simulation(scenario)
     if flight_state is None and backend is not None and callable(getattr(backend, "flight_state", None)):
         flight_state = backend.flight_state  # e.g. the PX4 bridge: armed, link state
+    if backend is None and scenario.controller.fmu:  # a controller FMU flies it (bridges/fmi)
+        from bridges.fmi.import_controller import FmuControllerBackend
+
+        backend = FmuControllerBackend(scenario)
     if backend is None and autopilot_enabled(scenario):  # a non-empty [autopilot] table: embedded autopilot
         backend = EmbeddedAutopilotBackend(sim)
     sched = Scheduler(sim)

@@ -58,6 +58,7 @@ __all__ = [
     "OVERRIDE_ALIASES",
     "SCHEMA",
     "ClockConfig",
+    "ControllerConfig",
     "Derived",
     "FieldSpec",
     "InitialState",
@@ -315,7 +316,7 @@ SCHEMA: tuple[FieldSpec, ...] = (
         "powertrain.battery_fmu_temperature",
         "str",
         "temperature",
-        description="battery FMU input: pack temperature [K or degC]; \"\" if it has none",
+        description='battery FMU input: pack temperature [K or degC]; "" if it has none',
     ),
     FieldSpec(
         "powertrain.battery_fmu_voltage", "str", "voltage", description="battery FMU output: terminal V [V]"
@@ -342,6 +343,33 @@ SCHEMA: tuple[FieldSpec, ...] = (
         "number_table",
         {},
         description="start values of the battery FMU's parameters (name = number)",
+    ),
+    # [controller]: a controller FMU in place of the embedded autopilot (bridges/fmi/import_controller.py)
+    FieldSpec(
+        "controller.fmu",
+        "str",
+        None,
+        description="FMI 2.0 co-simulation FMU that flies the vehicle from the HIL_SENSOR quantities "
+        "(path relative to the scenario file); checked when the run starts",
+    ),
+    FieldSpec(
+        "controller.rate_hz",
+        "int",
+        250,
+        Range(1, 10000),
+        unit="Hz",
+        description="controller FMU step rate; must divide the physics rate",
+    ),
+    FieldSpec("controller.armed", "bool", True, description="motors armed while the controller FMU flies"),
+    FieldSpec(
+        "controller.inputs",
+        "table",
+        {},
+        description="FMU input name = HIL_SENSOR field (xacc .. zmag, abs_pressure, pressure_alt, ...)",
+    ),
+    FieldSpec("controller.outputs", "table", {}, description="FMU output name = throttle_0 .. throttle_3"),
+    FieldSpec(
+        "controller.start", "number_table", {}, description="start values of the controller FMU's parameters"
     ),
     # [clock]
     FieldSpec(
@@ -586,6 +614,18 @@ class PowertrainChoice:
 
 
 @dataclass(frozen=True)
+class ControllerConfig:
+    """[controller]: a controller FMU (path as written, None = none), its rate [Hz] and mapping."""
+
+    fmu: str | None
+    rate_hz: int  # [Hz], divides the physics rate
+    armed: bool
+    inputs: dict[str, Any]  # FMU input -> HIL_SENSOR field
+    outputs: dict[str, Any]  # FMU output -> "throttle_k"
+    start: dict[str, float]
+
+
+@dataclass(frozen=True)
 class ClockConfig:
     """[clock]: pacing mode and speed-up factor [-]."""
 
@@ -648,6 +688,7 @@ class LogConfig:
 _SECTIONS: dict[str, tuple[str, type | None]] = {
     "scenario": ("meta", ScenarioMeta),
     "powertrain": ("powertrain", PowertrainChoice),
+    "controller": ("controller", ControllerConfig),
     "clock": ("clock", ClockConfig),
     "initial": ("initial", InitialState),
     "payload": ("payload", PayloadConfig),
@@ -676,6 +717,7 @@ class Scenario:
     sensors: dict[str, Any]
     autopilot: dict[str, Any]
     params: dict[str, float]
+    controller: ControllerConfig
     airframe_path: Path  # resolved airframe TOML (exists unless loaded with check_airframe=False)
     source_path: Path | None = field(default=None, compare=False)  # None when built from a dict
 
