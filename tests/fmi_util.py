@@ -70,10 +70,11 @@ def fmu_instances(path: str | Path, n: int = 1) -> Iterator[list[Instance]]:
 
 
 MODELS = Path(__file__).resolve().parent / "fmu_models"
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "fmi"
 
 
 def build_fmu(model: str, dest: Path, **newargs: Any) -> Path:
-    """Build ``tests/fmu_models/<model>.py`` into ``dest`` (a .fmu path) with pythonfmu.
+    """Build the slave ``<model>.py`` (tests/fmu_models/ or examples/fmi/) into ``dest`` (a .fmu path).
 
     ``newargs`` replace defaults of the model's ``__init__`` (build-time variants)."""
     import sys
@@ -81,9 +82,11 @@ def build_fmu(model: str, dest: Path, **newargs: Any) -> Path:
     from pythonfmu import FmuBuilder
 
     script = MODELS / f"{model}.py"
+    if not script.is_file():
+        script = EXAMPLES / f"{model}.py"
     try:
         return Path(FmuBuilder.build_FMU(script, dest=dest, newargs=newargs or None))
     finally:
         sys.modules.pop(model, None)
-        if str(MODELS) in sys.path:
-            sys.path.remove(str(MODELS))
+        if str(script.parent) in sys.path:
+            sys.path.remove(str(script.parent))

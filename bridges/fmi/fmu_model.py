@@ -24,7 +24,7 @@ import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer
 from pythonfmu.enums import Fmi2Status
 
-from bridges.fmi.slave_xml import RealWithUnit, complete_model_description
+from bridges.fmi.slave_support import RealWithUnit, complete_model_description, pin_binary
 from bridges.fmi.variables import ALL, FmuVariable
 from sitl.scenario import scenario_from_dict
 from sitl.simulation import Simulation
@@ -52,6 +52,7 @@ class QuadsitlVehicle(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        pin_binary(self.resources, type(self).__name__)
         res = Path(self.resources)
         self._doc_path = res / "vehicle.toml"
         self._doc = tomllib.loads(self._doc_path.read_text(encoding="utf-8"))

@@ -29,7 +29,8 @@ def format_summary(scenario: Any, result: Any) -> str:
     """The human-readable flight summary printed at the end of a run."""
     s = result.summary
     pt = scenario.powertrain
-    models = f"motor {pt.motor}, battery {pt.battery or 'airframe'}, converter {pt.converter}"
+    battery = f"FMU {Path(pt.battery_fmu).name}" if pt.battery_fmu else pt.battery or "airframe"
+    models = f"motor {pt.motor}, battery {battery}, converter {pt.converter}"
     lines = [
         f"scenario      {scenario.meta.name}  (airframe {scenario.meta.airframe}, "
         f"fidelity {scenario.meta.fidelity}: {models})",

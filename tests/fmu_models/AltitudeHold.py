@@ -6,7 +6,7 @@ in PX4 quad-X order. Built into an FMU by the FMI tests and flown with ``[contro
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 
-from bridges.fmi.slave_xml import RealWithUnit, complete_model_description
+from bridges.fmi.slave_support import RealWithUnit, complete_model_description, pin_binary
 
 # PX4 quad-X: 0 front-right CCW, 1 rear-left CCW, 2 front-left CW, 3 rear-right CW
 ROLL = (1.0, -1.0, -1.0, 1.0)  # more thrust on the right: a negative roll moment
@@ -19,6 +19,7 @@ class AltitudeHold(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        pin_binary(self.resources, type(self).__name__)  # see bridges/fmi/slave_support.py
         self.gyro_x = self.gyro_y = self.gyro_z = 0.0
         self.baro_alt = 0.0
         self.target_altitude = 3.0

@@ -1,14 +1,17 @@
 """The built-in Shepherd pack (powertrain/battery.py) as a pythonfmu co-simulation slave.
 
-Built into an FMU by the FMI tests (tests/fmi_util.build_fmu) and imported with
-``[powertrain] battery_fmu``: the same functions as the kernel's pack, so a flight on it must match
-the flight on the built-in pack. ``current_unit`` is a build-time switch for the unit check test.
+A battery FMU to import with ``[powertrain] battery_fmu`` (examples/fmi/battery_fmu.toml): inputs
+current [A] and temperature [K], outputs terminal voltage [V] and state of charge [1], the pack's
+numbers as parameters. It calls the kernel's own pack functions, so a flight on it matches the
+flight on the built-in pack (tests/test_fmi_battery.py). Build it with
+``python examples/fmi/build_pack.py`` (pythonfmu). ``current_unit`` is a build-time switch the
+unit-check test uses.
 """
 
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 
-from bridges.fmi.slave_xml import RealWithUnit, complete_model_description
+from bridges.fmi.slave_support import RealWithUnit, complete_model_description, pin_binary
 from powertrain.battery import BATTERY_SHEPHERD, open_circuit_voltage, state_of_charge
 
 _NO_TABLE = np.zeros(1)  # the OCV table of the Thevenin pack: unused by Shepherd
@@ -19,6 +22,7 @@ class ShepherdPack(Fmi2Slave):
 
     def __init__(self, current_unit="A", **kwargs):
         super().__init__(**kwargs)
+        pin_binary(self.resources, type(self).__name__)  # see bridges/fmi/slave_support.py
         self.current = 0.0
         self.temperature = 298.15
         self.voltage = 0.0

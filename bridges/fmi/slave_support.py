@@ -42,7 +42,7 @@ class RealWithUnit(Real):
     ) -> None:
         super().__init__(name, **kw)
         if unit not in BASE_UNITS:
-            raise ValueError(f"variable {name}: unit {unit!r} is not in bridges.fmi.slave_xml.BASE_UNITS")
+            raise ValueError(f"variable {name}: unit {unit!r} is not in bridges.fmi.slave_support.BASE_UNITS")
         self._extra = {"unit": unit, "min": minimum, "max": maximum}
 
     @property
@@ -79,3 +79,28 @@ def complete_model_description(root: Element, variables: Any) -> Element:
         for unknown in outputs:
             SubElement(initial, "Unknown", {"index": unknown.get("index")})
     return root
+
+
+def pin_binary(resources: str | None, model_identifier: str) -> None:
+    """Keep this FMU's pythonfmu binary loaded until the process exits.
+
+    Tools unload an FMU's binary after ``fmi2FreeInstance`` (FMPy's ``freeInstance`` calls
+    ``dlclose``); unloading pythonfmu's binary inside a running Python tears down interpreter state
+    it shares with the host and corrupts the heap at exit, now and then (pythonfmu issue #228:
+    "free(): corrupted unsorted chunks"). Reopening it with ``RTLD_NODELETE`` makes that ``dlclose``
+    a no-op; a second instance or a reload finds the same library. Linux only (elsewhere: nothing).
+    """
+    import ctypes
+    import os
+    from pathlib import Path
+
+    nodelete = getattr(os, "RTLD_NODELETE", None)
+    noload = getattr(os, "RTLD_NOLOAD", None)
+    if resources is None or nodelete is None or noload is None:
+        return
+    binary = Path(resources).parent / "binaries" / "linux64" / f"{model_identifier}.so"
+    if binary.is_file():
+        try:
+            ctypes.CDLL(str(binary), mode=noload | nodelete | os.RTLD_NOW)
+        except OSError:  # not loaded from there (a tool that copies binaries): nothing to pin
+            pass
