@@ -14,8 +14,9 @@ from common.jit import njit
 BATTERY_IDEAL = 0
 BATTERY_SHEPHERD = 1
 BATTERY_THEVENIN = 2
-# a model outside the kernel (an imported FMU): its terminal voltage, the current it was computed
-# at and its SoC are parameters set before each step; EMF = voltage + R0 * current (kernel.py)
+# a model outside the kernel (an imported FMU, bridges/fmi/import_battery.py): its EMF, the terminal
+# voltage it gave plus R0 times the current it was given, is set as the ideal voltage before each
+# coupling interval; the bus solve puts R0 back in series (no kernel branch: the hot loop is unchanged)
 BATTERY_EXTERNAL = 3
 
 # Shepherd's K/SoC term diverges at empty; below this SoC the pack is treated as exhausted.
@@ -70,10 +71,11 @@ def open_circuit_voltage(
 ) -> float:
     """Pack EMF [V].
 
-    ideal: ``ideal_voltage``; Shepherd (paper eqs. 1 and 4): ``n_s (v_cell,max - K_bat / SoC)``;
-    Thevenin: ``n_s OCV_cell(SoC)`` from the table.
+    ideal, and external (an imported model's EMF, set per coupling): ``ideal_voltage``; Shepherd
+    (paper eqs. 1 and 4): ``n_s (v_cell,max - K_bat / SoC)``; Thevenin: ``n_s OCV_cell(SoC)`` from
+    the table.
     """
-    if model == BATTERY_IDEAL:
+    if model == BATTERY_IDEAL or model == BATTERY_EXTERNAL:
         return ideal_voltage
     if model == BATTERY_SHEPHERD:
         s = soc if soc > SHEPHERD_MIN_SOC else SHEPHERD_MIN_SOC

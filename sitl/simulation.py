@@ -39,7 +39,6 @@ from vehicle.layout import (
     N_ROTORS,
     P_ARMED,
     P_BAT_CAP,
-    P_BAT_EXT_SOC,
     P_BAT_NS,
     P_BAT_SOC0,
     P_EXT_FORCE,
@@ -215,7 +214,7 @@ class Simulation:
     def soc(self) -> float:
         """Battery state of charge [-] (an imported battery FMU's own, when there is one)."""
         if self.external_battery is not None:
-            return float(self.p[P_BAT_EXT_SOC])
+            return self.external_battery.soc
         return state_of_charge(self.p[P_BAT_SOC0], self.x[X_CHARGE], self.p[P_BAT_CAP])
 
     def hover(self) -> HoverPoint:

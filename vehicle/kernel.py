@@ -11,7 +11,9 @@ returning to Python. Each step is split in two parts that suit their dynamics:
    motor torques held, then ground contact.
 
 The layouts of ``x`` (state), ``p`` (parameters), ``rot`` (rotor table) and ``aux`` (outputs and
-inputs such as the throttle) are declared in :mod:`vehicle.layout`.
+inputs such as the throttle) are declared in :mod:`vehicle.layout`. The battery model ``external``
+(an imported FMU, ``bridges/fmi``) needs no code here: its EMF comes through
+``open_circuit_voltage`` like the ideal source's.
 """
 
 from __future__ import annotations
@@ -22,7 +24,6 @@ import numpy as np
 
 from common.jit import njit
 from powertrain.battery import (
-    BATTERY_EXTERNAL,
     BATTERY_IDEAL,
     open_circuit_voltage,
     rc_branch_derivative,
@@ -58,9 +59,6 @@ from vehicle.layout import (
     P_BAT_C2,
     P_BAT_CAP,
     P_BAT_CUT_DELAY,
-    P_BAT_EXT_I,
-    P_BAT_EXT_SOC,
-    P_BAT_EXT_V,
     P_BAT_K,
     P_BAT_MODEL,
     P_BAT_NS,
@@ -345,14 +343,10 @@ def _electrical_step(
         aux[A_DUTY + k] = 0.0
 
     for sub in range(n_sub):
-        if battery_model == BATTERY_EXTERNAL:
-            # an imported model's terminal voltage with the ohmic drop the bus solve takes off again
-            ocv = p[P_BAT_EXT_V] + r_series * p[P_BAT_EXT_I]
-        else:
-            soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
-            ocv = open_circuit_voltage(
-                battery_model, soc, ns, p[P_BAT_VIDEAL], p[P_BAT_VMAX], p[P_BAT_K], ocv_soc, ocv_v
-            )
+        soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
+        ocv = open_circuit_voltage(
+            battery_model, soc, ns, p[P_BAT_VIDEAL], p[P_BAT_VMAX], p[P_BAT_K], ocv_soc, ocv_v
+        )
         if cut:
             ocv = 0.0
         emf = ocv - x[X_RC] - x[X_RC + 1]
@@ -517,10 +511,7 @@ def _electrical_step(
 
     # pack protection: terminal cell voltage below the minimum for longer than the delay
     if battery_model != BATTERY_IDEAL and not cut:
-        if battery_model == BATTERY_EXTERNAL:
-            soc = p[P_BAT_EXT_SOC]
-        else:
-            soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
+        soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
         if v_min_step / ns < p[P_BAT_VMIN] or soc <= 0.0:
             aux[A_LOW_T] += dt
         else:

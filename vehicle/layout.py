@@ -104,7 +104,7 @@ PARAM_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("battery_cells_series", 1, "-"),
     ("battery_capacity", 1, "C"),  # pack capacity Q_cell * n_p
     ("battery_initial_soc", 1, "-"),
-    ("battery_ideal_voltage", 1, "V"),
+    ("battery_ideal_voltage", 1, "V"),  # ideal source; the external model's EMF, set per coupling
     ("battery_cell_max_voltage", 1, "V"),  # Shepherd v_cell,max
     ("battery_polarization", 1, "V"),  # Shepherd K_bat
     ("battery_r0", 1, "ohm"),  # pack series resistance
@@ -127,10 +127,6 @@ PARAM_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("load_resistance", 1, "ohm"),  # resistive loads on the rail (<= 0: none)
     ("armed", 1, "bool"),
     ("ground_contact", 1, "bool"),
-    # battery model "external" (an imported FMU, bridges/fmi): set from Python before each step
-    ("battery_external_voltage", 1, "V"),  # terminal voltage the model gave ...
-    ("battery_external_current", 1, "A"),  # ... at this current
-    ("battery_external_soc", 1, "-"),
 )
 PARAM_LAYOUT = Layout(PARAM_FIELDS)
 PARAM = PARAM_LAYOUT.offsets
@@ -188,9 +184,6 @@ P_LOAD_P = _p("load_power")
 P_LOAD_R = _p("load_resistance")
 P_ARMED = _p("armed")
 P_CONTACT = _p("ground_contact")
-P_BAT_EXT_V = _p("battery_external_voltage")
-P_BAT_EXT_I = _p("battery_external_current")
-P_BAT_EXT_SOC = _p("battery_external_soc")
 
 # --- rotor table: one row per rotor (PX4 order) ---------------------------------------------------
 ROTOR_FIELDS: tuple[tuple[str, int, str], ...] = (

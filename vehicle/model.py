@@ -29,8 +29,6 @@ from vehicle.layout import (
     P_BAT_C2,
     P_BAT_CAP,
     P_BAT_CUT_DELAY,
-    P_BAT_EXT_I,
-    P_BAT_EXT_V,
     P_BAT_K,
     P_BAT_MODEL,
     P_BAT_NS,
@@ -264,13 +262,7 @@ def initial_aux(p: np.ndarray, ocv_soc: np.ndarray, ocv_v: np.ndarray, on_ground
 
 
 def pack_emf(p: np.ndarray, ocv_soc: np.ndarray, ocv_v: np.ndarray, soc: float) -> float:
-    """Open-circuit pack voltage [V] at ``soc`` [-] for the battery model in ``p``.
-
-    An external model (an imported FMU) has no SoC curve here: its EMF is the terminal voltage it
-    gave plus the ohmic drop at the current it was given (as in the kernel), whatever ``soc``.
-    """
-    if int(p[P_BAT_MODEL]) == BATTERY_MODELS["external"]:
-        return float(p[P_BAT_EXT_V] + p[P_BAT_R0] * p[P_BAT_EXT_I])
+    """Open-circuit pack voltage [V] at ``soc`` [-] for the battery model in ``p``."""
     return open_circuit_voltage(
         int(p[P_BAT_MODEL]), soc, p[P_BAT_NS], p[P_BAT_VIDEAL], p[P_BAT_VMAX], p[P_BAT_K], ocv_soc, ocv_v
     )

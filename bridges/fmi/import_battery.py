@@ -1,9 +1,10 @@
 """A battery FMU in place of the built-in pack: ``[powertrain] battery_fmu = "pack.fmu"``.
 
 The seam is the kernel's battery model ``external`` (``powertrain.battery.BATTERY_EXTERNAL``): the
-kernel takes the pack's terminal voltage ``V``, the current ``I`` it was computed at and the SoC as
-parameters, and solves the bus with ``EMF = V + R * I`` behind the series resistance ``R``
-(``powertrain.battery_fmu_resistance_ohm``; 0 = an ideal source at the FMU's voltage). Every
+kernel's pack EMF is a parameter (``battery_ideal_voltage``), here ``EMF = V + R * I`` from the
+FMU's terminal voltage ``V`` at the current ``I`` it was given, and the bus is solved with ``R``
+in series (``powertrain.battery_fmu_resistance_ohm``; 0 = an ideal source at the FMU's voltage).
+The compiled step has no branch for it (bench/rtf.py unchanged). Every
 coupling interval (``battery_fmu_step_s``, default one physics step) the compiled kernel runs, then
 the FMU gets the interval's mean current (charge drawn / interval) and the pack temperature, steps
 over the same interval and gives the voltage and SoC the next interval runs on: the classic
@@ -11,8 +12,10 @@ explicit co-simulation, one interval behind. With ``R`` the pack's own ohmic res
 drops out for the ohmic part, so an FMU of the built-in Shepherd pack flies like the built-in pack.
 
 The airframe's battery still gives the cell count, capacity and cut-off voltage (battery monitor,
-autopilot, pack protection). The built-in path is untouched: ``Simulation.step`` calls this only
-when a battery FMU is configured.
+autopilot, pack protection: it cuts off on the terminal voltage, or when the kernel's coulomb count
+of the same current against the airframe's capacity is empty). The SoC the simulation reports is
+the FMU's. The built-in path is untouched: ``Simulation.step`` calls this only when a battery FMU
+is configured.
 """
 
 from __future__ import annotations
@@ -31,17 +34,7 @@ from bridges.fmi.fmu_check import (
 )
 from sitl.scenario import ScenarioError
 from vehicle.kernel import step_many
-from vehicle.layout import (
-    BATTERY_MODELS,
-    P_BAT_EXT_I,
-    P_BAT_EXT_SOC,
-    P_BAT_EXT_V,
-    P_BAT_MODEL,
-    P_BAT_R0,
-    P_BAT_R1,
-    P_BAT_R2,
-    X_CHARGE,
-)
+from vehicle.layout import BATTERY_MODELS, P_BAT_MODEL, P_BAT_R0, P_BAT_R1, P_BAT_R2, P_BAT_VIDEAL, X_CHARGE
 from vehicle.sensors import BATTERY_TEMPERATURE_C
 
 KELVIN_OFFSET = 273.15
@@ -120,6 +113,8 @@ class BatteryFmu:
         self._in_interval = 0  # physics steps done in the current coupling interval
         self._charge_at_coupling = 0.0
         self.couplings = 0
+        self.voltage = self.current = 0.0  # [V], [A]: the FMU's last terminal voltage, its current
+        self.soc = 1.0  # [-] the FMU's last state of charge
 
     def attach(self, p: Any) -> None:
         """Switch the kernel parameters ``p`` to the external model with the FMU's initial outputs."""
@@ -136,9 +131,8 @@ class BatteryFmu:
                 raise RuntimeError(
                     f"battery FMU {self.cfg.path.name}: output {name} = {value!r} is not finite"
                 )
-        p[P_BAT_EXT_V] = voltage
-        p[P_BAT_EXT_I] = current
-        p[P_BAT_EXT_SOC] = soc
+        self.voltage, self.current, self.soc = float(voltage), float(current), float(soc)
+        p[P_BAT_VIDEAL] = self.voltage + self.cfg.resistance_ohm * self.current  # the EMF behind R
 
     def step(self, sim: Any, n: int) -> None:
         """Advance ``sim`` by ``n`` physics steps, coupling the FMU at every interval boundary."""
