@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import bridges.fmi  # noqa: F401  (fills the core hooks for imported FMUs: battery, load checks)
 from sitl.autopilot.battery import WARNING_NAMES
 from sitl.autopilot.types import MAIN_AUTO, SUB_LAND, SUB_RTL
 from sitl.embedded import EmbeddedAutopilotBackend

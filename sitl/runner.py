@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+import bridges.fmi  # noqa: F401  (fills the core hooks for imported FMUs: battery, load checks)
 from bridges.logs.columnar import AUTOPILOT_COLUMNS, ColumnarLog, FlightState
 from sitl.backend import Backend, apply_actuator_command, backend_task
 from sitl.clock import Pacer, speed_factor

@@ -173,6 +173,7 @@ _PARAM_ROWS: tuple[FieldSpec, ...] = tuple(_param_row(d) for d in PARAMS)
 def _param_hi(name: str) -> float:
     return next(d.hi for d in PARAMS if d.name == name)
 
+
 _SCHEDULE_ITEM: tuple[FieldSpec, ...] = (
     FieldSpec(
         "t_s",
@@ -230,9 +231,7 @@ _AUTOPILOT_ROWS: tuple[FieldSpec, ...] = (
         unit="m/s",
         description="DO_CHANGE_SPEED before the first waypoint (absent: MPC_XY_CRUISE)",
     ),
-    FieldSpec(
-        "return_after_mission", "bool", None, description="a NAV_RETURN_TO_LAUNCH item at the end"
-    ),
+    FieldSpec("return_after_mission", "bool", None, description="a NAV_RETURN_TO_LAUNCH item at the end"),
 )
 
 SCHEMA: tuple[FieldSpec, ...] = (
@@ -920,6 +919,12 @@ def apply_overrides(
     return doc
 
 
+# Checks of what a loaded scenario refers to beyond its own fields: ``check(scenario) -> [problem]``,
+# one line each, run by scenario_from_dict (with check_airframe). The FMI bridge registers the check
+# of imported FMUs (file, variable names, units, causality) when it is imported (bridges/fmi).
+LOAD_CHECKS: list[Callable[[Scenario], list[str]]] = []
+
+
 def scenario_from_dict(
     data: Mapping[str, Any],
     *,
@@ -978,7 +983,12 @@ def scenario_from_dict(
         attr, cls = _SECTIONS[section]
         assert cls is not None
         top[attr] = cls(**kwargs)
-    return Scenario(**top, airframe_path=airframe_path, source_path=src)
+    scenario = Scenario(**top, airframe_path=airframe_path, source_path=src)
+    if check_airframe:  # the files the scenario names beyond the airframe (imported FMUs), now
+        problems = [p for check in LOAD_CHECKS for p in check(scenario)]
+        if problems:
+            raise ScenarioError([f"{label}: {p}" for p in problems])
+    return scenario
 
 
 def load_scenario(

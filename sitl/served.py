@@ -11,6 +11,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import bridges.fmi  # noqa: F401  (fills the core hooks for imported FMUs: battery, load checks)
+
 SERVE_DURATION_S = 3600.0
 STATUS_RATE_HZ = 2
 
@@ -219,4 +221,3 @@ def fly_vehicles(
                                  log_path=None if log is None else Path(path),
                                  log_rows=0 if log is None else log.rows_written))  # fmt: skip
     return results
-

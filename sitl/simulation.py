@@ -9,13 +9,14 @@ flies it calls :meth:`set_actuators` with PX4-ordered motor commands and :meth:`
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from common.jit import njit
 from powertrain.battery import state_of_charge
-from sitl.scenario import Scenario
+from sitl.scenario import Scenario, ScenarioError
 from vehicle.airframe import Airframe, load_airframe
 from vehicle.kernel import step_many
 from vehicle.layout import (
@@ -85,6 +86,11 @@ from vehicle.world import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, GeodeticOrigin
 
 US_PER_S = 1_000_000
 
+# Openers of battery models that run outside the kernel, by kind: ``opener(scenario)`` returns an
+# object with ``attach(p)``, ``step(sim, n)`` and ``soc``. The FMI bridge registers "fmu"
+# (bridges/fmi/__init__.py) when it is imported; the core imports no bridge (ARCHITECTURE.md).
+EXTERNAL_BATTERY_OPENERS: dict[str, Callable[[Scenario], Any]] = {}
+
 
 def model_choice(scenario: Scenario, airframe: Airframe) -> ModelChoice:
     """Resolve the scenario's fidelity choices against the airframe's own battery model."""
@@ -112,13 +118,16 @@ class Simulation:
         self.airframe = airframe if airframe is not None else load_airframe(scenario.airframe_path)
         self.choice = model_choice(scenario, self.airframe)
         self.p, self.rot, self.ocv_soc, self.ocv_v = build_parameters(self.airframe, self.choice)
-        # an imported battery FMU (bridges/fmi) in place of the built-in pack: the kernel runs its
-        # "external" battery model and every physics step goes through the FMU's coupling
+        # an imported battery FMU in place of the built-in pack: the kernel runs its "external"
+        # battery model and every physics step goes through the FMU's coupling
         self.external_battery = None
         if scenario.powertrain.battery_fmu:
-            from bridges.fmi.import_battery import open_battery_fmu
-
-            self.external_battery = open_battery_fmu(scenario)
+            opener = EXTERNAL_BATTERY_OPENERS.get("fmu")
+            if opener is None:
+                raise ScenarioError(
+                    ["powertrain.battery_fmu: the FMI bridge is not loaded (import bridges.fmi first)"]
+                )
+            self.external_battery = opener(scenario)
             self.external_battery.attach(self.p)
         init = scenario.initial
         self.x = initial_state(

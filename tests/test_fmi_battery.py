@@ -174,3 +174,18 @@ def test_a_wrong_mapping_is_one_line_at_load_exit_2(packs, fields, fmu, expected
     assert done.returncode == 2, done.stderr
     assert expected in done.stderr and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_the_mapping_is_checked_when_the_scenario_is_loaded(packs):
+    tmp = packs[0]
+    from sitl.scenario import ScenarioError
+
+    scenario = write_scenario(tmp / "load.toml", _doc("load", None, "pack_ma.fmu", battery_fmu_soc="charge"))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(scenario)  # nothing is built or run: the FMU's description is read at load
+    assert info.value.errors == [
+        "load.toml: pack_ma.fmu: powertrain.battery_fmu_current = 'current' has unit 'mA' in pack_ma.fmu, "
+        "expected 'A'",
+        "load.toml: pack_ma.fmu: powertrain.battery_fmu_soc = 'charge' names no variable of pack_ma.fmu "
+        "(its outputs: soc, voltage)",
+    ]

@@ -6,3 +6,13 @@ interface, named and united from the kernel's layout tables. ``import_battery`` 
 (FMPy) in place of the built-in pack, ``import_controller`` a controller FMU in place of the
 embedded autopilot; ``fmu_check`` checks an FMU's variables against what the scenario maps.
 """
+
+from bridges.fmi.fmu_check import scenario_fmu_problems
+from bridges.fmi.import_battery import open_battery_fmu
+from sitl.scenario import LOAD_CHECKS
+from sitl.simulation import EXTERNAL_BATTERY_OPENERS
+
+# the core of sitl imports no bridge: it offers these hooks, and importing this package fills them
+if scenario_fmu_problems not in LOAD_CHECKS:
+    LOAD_CHECKS.append(scenario_fmu_problems)
+EXTERNAL_BATTERY_OPENERS["fmu"] = open_battery_fmu

@@ -18,7 +18,7 @@ from typing import Any
 
 import tomli_w
 
-from sitl.scenario import Scenario, load_scenario, scenario_from_dict
+from sitl.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 
 SLAVE = Path(__file__).with_name("fmu_model.py")
 MODEL_IDENTIFIER = "QuadsitlVehicle"
@@ -46,9 +46,14 @@ def vehicle_scenario(
 
 def vehicle_document(scenario: Scenario) -> dict[str, Any]:
     """The scenario document the FMU carries: the vehicle only, its airframe file beside it."""
+    if scenario.powertrain.battery_fmu:
+        raise ScenarioError(
+            [f"fmu export: powertrain.battery_fmu = {scenario.powertrain.battery_fmu!r}: an exported vehicle "
+             "carries the built-in pack only (an FMU inside an FMU is not supported)"]
+        )  # fmt: skip
     doc = scenario.to_dict()
     doc["scenario"]["airframe"] = "airframe.toml"
-    for section in ("autopilot", "log", "params"):
+    for section in ("autopilot", "log", "params", "controller"):
         doc.pop(section, None)
     doc["input"] = {"mode": "none", "armed": False}
     return doc

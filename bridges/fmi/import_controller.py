@@ -65,6 +65,25 @@ def controller_ports(cfg: Any) -> tuple[list[Port], list[str]]:
     return ports, errors
 
 
+def check_controller_fmu(scenario: Any) -> tuple[Path, Any]:
+    """(path, model description) of the scenario's controller FMU, or a ScenarioError listing
+    every problem of its mapping and rate."""
+    cfg = scenario.controller
+    path = _resolve(scenario)
+    physics_hz = scenario.meta.physics_rate_hz
+    if physics_hz % cfg.rate_hz:
+        raise ScenarioError(
+            [f"controller.rate_hz = {cfg.rate_hz} does not divide the physics rate {physics_hz} Hz"]
+        )
+    md = read_description(path, "controller.fmu")
+    ports, errors = controller_ports(cfg)
+    errors += check_ports(md, ports, path.name)
+    errors += check_start_values(md, cfg.start, "controller.start", path.name)
+    if errors:
+        raise ScenarioError([f"{path.name}: {e}" for e in errors])
+    return path, md
+
+
 class FmuControllerBackend:
     """Runner backend: the scenario's controller FMU flies the vehicle from the HIL sensor data."""
 
@@ -76,18 +95,7 @@ class FmuControllerBackend:
                 ["controller.fmu: running an FMU needs FMPy (pip install 'quadsitl[fmi]')"]
             ) from None
         cfg = scenario.controller
-        path = _resolve(scenario)
-        md = read_description(path, "controller.fmu")
-        ports, errors = controller_ports(cfg)
-        errors += check_ports(md, ports, path.name)
-        errors += check_start_values(md, cfg.start, "controller.start", path.name)
-        if errors:
-            raise ScenarioError([f"{path.name}: {e}" for e in errors])
-        physics_hz = scenario.meta.physics_rate_hz
-        if physics_hz % cfg.rate_hz:
-            raise ScenarioError(
-                [f"controller.rate_hz = {cfg.rate_hz} does not divide the physics rate {physics_hz} Hz"]
-            )
+        path, md = check_controller_fmu(scenario)
         self.rate_hz = cfg.rate_hz
         self._path, self._md, self._cfg = path, md, cfg
         self._fields = list(cfg.inputs.values())
