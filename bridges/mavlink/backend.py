@@ -180,7 +180,7 @@ class ServedVehicle:
         sched = Scheduler(self.sim)
         sched.every(self.backend.rate_hz, backend_task(self.backend, self.sim), "mavlink autopilot")
         sched.every(50, lambda _t: self.sim.update_wind(1.0 / 50), "wind")
-        pacer = Pacer(self.speedup)
+        pacer = self.pacer = Pacer(self.speedup)  # its lateness: bench/flood.py
         if self.speedup is not None:
             sched.every(250, pacer.wait, "pacer")
         self.backend.start()

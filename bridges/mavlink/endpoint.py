@@ -33,7 +33,7 @@ from typing import Any
 
 from bridges.mavlink import codec, commands, handlers, limits, protocol, streams
 from bridges.mavlink.imu_stats import ImuStats
-from bridges.mavlink.links import DEFAULT_URLS, Link, make_link
+from bridges.mavlink.links import DEFAULT_URLS, READ_BATCH, Link, make_link
 from bridges.mavlink.mission_protocol import MissionServer
 from bridges.mavlink.params import ParamServer
 from common.units import RPM_PER_RAD_S
@@ -54,6 +54,11 @@ MAX_QUEUED_PER_PEER = 100  # client messages queued per peer; beyond: dropped an
 PARAM_LIST_PER_TICK = 25  # PARAM_VALUEs per requester per tick (50 Hz sim time: 1250/s at x1)
 MAX_PARAM_LISTS = 16  # concurrent PARAM_REQUEST_LIST downloads (a new one replaces the oldest)
 WARN_PERIOD_S = 5.0  # [s] wall: one STATUSTEXT per kind of refusal at most this often
+# [s] the I/O thread sleeps this long after a full read batch. Without it, a flood makes the I/O
+# thread release and retake the GIL at every recvfrom; CPython's GIL then never hands over to the
+# simulation thread (its forced-switch request is only made when the GIL did not change hands for
+# the whole switch interval), and the physics stood still: 0.0 s of sim time per second at 43k/s.
+IO_YIELD_S = 0.0002
 log = logging.getLogger("quadsitl.mavlink")
 EARTH_RADIUS_M = 6_378_137.0
 
@@ -322,6 +327,7 @@ class MavlinkEndpoint:
             readable, _, _ = select.select(list(socks), [], [], timeout)
         except (OSError, ValueError):  # a socket closed under us (TCP peer gone)
             return next_hb
+        backlog = False
         for s in readable:
             link = socks[s]
             try:
@@ -330,6 +336,9 @@ class MavlinkEndpoint:
                 continue
             for peer, data in chunks:
                 self._parse(link, peer, data)
+            backlog = backlog or len(chunks) >= READ_BATCH
+        if backlog:
+            time.sleep(IO_YIELD_S)  # let the simulation thread have the GIL (see IO_YIELD_S)
         return next_hb
 
     def _peer(self, link: Link, peer: Any, now: float) -> _Peer:
@@ -360,13 +369,12 @@ class MavlinkEndpoint:
         if not (p.datagrams.take(1.0, now) and p.octets.take(float(len(data)), now)):
             # over budget: dropped before any parsing, so a flood costs a recvfrom per datagram
             self.stats.rx_flood_dropped += 1
-            if p.flooding_since is None:
-                p.flooding_since = now
-                log.warning("flood from %s: dropping datagrams above %g/s", peer, PEER_RATE_PER_S)
+            if p.flooding_since is None or now - p.flooding_since > 60.0:
+                log.warning("flood from %s: dropping datagrams above %g/s (counted)", peer, PEER_RATE_PER_S)
+            p.flooding_since = now
             if link.stream_oriented:
                 p.parser = self._new_parser()  # a TCP stream resynchronises on the next frame
             return
-        p.flooding_since = None
         parser = p.parser
         rejected0 = parser.signing.reject_count + parser.signing.badsig_count
         try:

@@ -28,6 +28,7 @@ _RECV_SIZE = 65535
 # [B] kernel receive buffer asked for (clamped by net.core.rmem_max): a burst of a flood waits there
 # for the I/O thread instead of being dropped by the kernel along with the other peers' datagrams
 RCVBUF_BYTES = 4 * 1024 * 1024
+READ_BATCH = 64  # datagrams per read: the endpoint yields the GIL between batches (see endpoint.py)
 
 Peer = tuple  # (host, port) for UDP; ("tcp", fileno) for a TCP connection
 
@@ -134,9 +135,10 @@ class UdpLink(Link):
         return [self.sock] if self.sock is not None else []
 
     def read(self, sock: socket.socket) -> list[tuple[Peer, bytes]]:
+        """Up to :data:`READ_BATCH` datagrams (more may be waiting: ``len(result) == READ_BATCH``)."""
         out: list[tuple[Peer, bytes]] = []
         now = time.monotonic()
-        while True:
+        while len(out) < READ_BATCH:
             try:
                 data, addr = sock.recvfrom(_RECV_SIZE)
             except (BlockingIOError, InterruptedError):
