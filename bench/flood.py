@@ -13,6 +13,7 @@ during the flood: the pacer's step lateness p50/p99/max [ms], the probe's answer
 from __future__ import annotations
 
 import argparse
+import math
 import multiprocessing as mp
 import os
 import socket
@@ -74,8 +75,8 @@ def flooder(port: int, kind: str, rate: float, seconds: float, sockets: int, cou
 
 
 def _window(v: Any, probe: Probe, seconds: float) -> dict[str, Any]:
-    pacer = v.pacer
-    k0 = len(pacer._lateness_s)
+    hist = v.pacer.lateness
+    c0 = hist.counts.copy()
     p0 = len(probe.latencies)
     miss0 = probe.unanswered
     retried0 = probe.first_try_misses
@@ -86,15 +87,16 @@ def _window(v: Any, probe: Probe, seconds: float) -> dict[str, Any]:
         time.sleep(min(1.0, end - time.monotonic()))
         rss.append(_rss_mb())
     wall = time.monotonic() - t0
-    late = np.asarray(pacer._lateness_s[k0:]) * 1e3
+    late = hist.percentiles_ms(hist.counts - c0)
     lat = np.asarray(probe.latencies[p0:]) * 1e3
 
     def pct(a: np.ndarray, q: float) -> float:
         return round(float(np.percentile(a, q)), 2) if len(a) else float("nan")
 
     return {
-        "lateness_p50_ms": pct(late, 50), "lateness_p99_ms": pct(late, 99),
-        "lateness_max_ms": round(float(late.max()), 2) if len(late) else float("nan"),
+        "lateness_p50_ms": round(late.get("p50", math.nan), 2),
+        "lateness_p99_ms": round(late.get("p99", math.nan), 2),
+        "lateness_max_ms": round(late.get("max", math.nan), 2),
         "probe_p50_ms": pct(lat, 50), "probe_p99_ms": pct(lat, 99),
         "probe_max_ms": round(float(lat.max()), 1) if len(lat) else float("nan"),
         "probes": len(lat), "probes_over_0.5s": probe.unanswered - miss0,

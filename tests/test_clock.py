@@ -51,3 +51,22 @@ def test_far_behind_re_anchors_instead_of_racing():
     pacer.wait(104_000)  # 0.1 s of sim after the stall: held back ~0.1 s, not released at once
     assert time.perf_counter() - t0 >= 0.09
     assert pacer.lateness_percentiles_ms()["max"] >= MAX_CATCH_UP_S * 1e3
+
+
+def test_lateness_histogram_fixed_memory_and_percentiles_within_a_bin():
+    import numpy as np
+
+    from sitl.clock import LatenessHistogram
+
+    h = LatenessHistogram()
+    size = h.counts.nbytes
+    rng = np.random.default_rng(0)
+    a = rng.exponential(0.002, 20000)
+    a[:10000] = 0.0  # on time
+    for v in a:
+        h.add(float(v))
+    assert h.counts.nbytes == size and h.n == 20000  # no list of every step: memory flat
+    p = h.percentiles_ms()
+    for name, q in (("p95", 95), ("p99", 99)):
+        assert p[name] == pytest.approx(np.percentile(a, q) * 1e3, rel=0.011)
+    assert p["p50"] < 0.01 and p["max"] == pytest.approx(a.max() * 1e3)

@@ -1,9 +1,16 @@
 """Columnar log of state, inputs and electrical quantities: CSV, or Parquet when pyarrow is present.
 
 The columns are declared once in :data:`COLUMNS` as ``(name, unit, description)``; names carry
-their unit as a suffix. A ``.parquet`` path needs pyarrow (rows are buffered and written on
-close); anything else is CSV, written and flushed as it goes. :meth:`ColumnarLog.close` is
-idempotent and runs from ``finally`` blocks, so a log survives Ctrl-C and crashes.
+their unit as a suffix. Anything but ``.parquet`` is CSV, written and flushed a block at a time.
+A ``.parquet`` path needs pyarrow; nothing is held in memory beyond one block: the blocks go, as
+they come, to a journal beside the log (``<name>.parquet.partial.arrows``, an Arrow IPC stream,
+flushed after each block, readable up to its last whole block if the process is killed), and
+:meth:`ColumnarLog.close` copies the journal into the Parquet file in row groups of
+:data:`PARQUET_ROW_GROUP_ROWS` (written to a temporary name, renamed when complete, then the
+journal removed). So SIGKILL loses at most the last block (``flush_every`` rows, 2 s at the
+default 100 Hz) and :func:`read_log` reads the journal of a run that never closed. Closing runs
+under :func:`common.shutdown.final_flush`: a second Ctrl-C / SIGTERM during it is ignored.
+:meth:`ColumnarLog.close` is idempotent and runs from ``finally`` blocks.
 
 When something flies the vehicle (the embedded autopilot, PX4), the runner adds the optional
 :data:`AUTOPILOT_COLUMNS` (armed, flight mode, position set-point) from a :class:`FlightState`
@@ -22,12 +29,14 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from common.shutdown import final_flush
 from vehicle.layout import (
     A_IBAT,
     A_IESC,
@@ -52,6 +61,9 @@ from vehicle.layout import (
     X_VEL,
 )
 from vehicle.truth import GroundTruth
+
+PARQUET_ROW_GROUP_ROWS = 65_536  # rows per Parquet row group (bounded memory when closing)
+JOURNAL_SUFFIX = ".partial.arrows"
 
 # (name, unit, description); per-motor columns are expanded to _0.._3 (PX4 order)
 _BASE_COLUMNS: tuple[tuple[str, str, str], ...] = (
@@ -133,6 +145,12 @@ def flight_values(state: FlightState | None) -> list[Any]:
         return [0.0, "", *_NAN3]
     sp = state.setpoint_ned_m if state.setpoint_ned_m is not None else _NAN3
     return [1.0 if state.armed else 0.0, state.mode, float(sp[0]), float(sp[1]), float(sp[2])]
+
+
+def journal_path(log_path: str | Path) -> Path:
+    """The journal of a Parquet log while it is written: ``flight.parquet.partial.arrows``."""
+    p = Path(log_path)
+    return p.with_name(p.name + JOURNAL_SUFFIX)
 
 
 def events_path(log_path: str | Path) -> Path:
@@ -307,13 +325,21 @@ class ColumnarLog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self._parquet:
             try:
-                import pyarrow  # noqa: F401
+                import pyarrow as pa
+                import pyarrow.ipc  # noqa: F401
             except ImportError as exc:
                 raise RuntimeError(
                     f"{self.path}: a .parquet log needs pyarrow (pip install pyarrow); use a .csv path"
                 ) from exc
             self._buffer: list[list[Any]] = []
-            self._blocks: list[tuple[np.ndarray, list[str] | None]] = []
+            fields = [
+                pa.field(n, pa.string() if i in self._text else pa.float64())
+                for i, n in enumerate(self.column_names)
+            ]
+            self._schema = pa.schema(fields, metadata={f"unit:{n}": u for n, u, _ in self.columns})
+            self._journal_path = journal_path(self.path)
+            self._journal_file = self._journal_path.open("wb")
+            self._journal = pa.ipc.new_stream(self._journal_file, self._schema)
         else:
             self._file = self.path.open("w", newline="")
             self._writer = csv.writer(self._file)
@@ -325,6 +351,8 @@ class ColumnarLog:
             raise RuntimeError(f"{self.path}: log already closed")
         if self._parquet:
             self._buffer.append(row)
+            if len(self._buffer) >= self._flush_every:
+                self._journal_rows()
         else:
             if self._text:
                 self._writer.writerow(
@@ -357,7 +385,10 @@ class ColumnarLog:
             raise RuntimeError(f"{self.path}: log already closed")
         n = len(block)
         if self._parquet:
-            self._blocks.append((block.copy(), list(texts) if texts is not None else None))
+            cols: list[Any] = [block[:, i] for i in range(block.shape[1])]
+            for i in self._text:
+                cols[i] = list(texts) if texts is not None else [""] * n
+            self._journal_batch(cols)
             self.rows_written += n
             return
         block = np.where(np.isfinite(block), block, np.nan)
@@ -386,38 +417,95 @@ class ColumnarLog:
         self._events_file.flush()
         self.events_written += 1
 
+    def _journal_batch(self, cols: list[Any]) -> None:
+        """One block to the journal, flushed to the OS (a killed process keeps it)."""
+        import pyarrow as pa
+
+        arrays = [
+            pa.array(c, type=pa.string() if i in self._text else pa.float64()) for i, c in enumerate(cols)
+        ]
+        self._journal.write_batch(pa.record_batch(arrays, schema=self._schema))
+        self._journal_file.flush()
+
+    def _journal_rows(self) -> None:
+        if self._buffer:
+            rows, self._buffer = self._buffer, []
+            self._journal_batch([list(c) for c in zip(*rows, strict=True)])
+
     def close(self) -> None:
-        """Flush and close; safe to call more than once."""
+        """Flush and close; safe to call more than once (a second signal meanwhile is ignored)."""
         if self._closed:
             return
-        for smp in self._samplers:
-            smp.flush()
-        self._closed = True
-        if self._events_file is not None:
-            self._events_file.close()
-        if self._parquet:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
+        with final_flush():
+            for smp in self._samplers:
+                smp.flush()
+            self._closed = True
+            if self._events_file is not None:
+                self._events_file.close()
+            if self._parquet:
+                self._journal_rows()
+                self._journal.close()
+                self._journal_file.close()
+                _journal_to_parquet(self._journal_path, self.path)
+            else:
+                self._file.flush()
+                self._file.close()
 
-            names = self.column_names
-            cols: list[Any] = list(zip(*self._buffer, strict=True)) if self._buffer else [[] for _ in names]
-            if self._blocks:  # the sampler's blocks (a log is written by rows or by a sampler, not both)
-                allv = np.vstack([b for b, _ in self._blocks])
-                cols = [allv[:, i] for i in range(len(names))]
-                for i in self._text:
-                    cols[i] = [t for b, ts in self._blocks for t in (ts if ts is not None else [""] * len(b))]
-            table = pa.table(
-                {
-                    name: pa.array(col, type=pa.string() if i in self._text else pa.float64())
-                    for i, (name, col) in enumerate(zip(names, cols, strict=True))
-                }
-            )
-            meta = {f"unit:{n}": u for n, u, _ in self.columns}
-            table = table.replace_schema_metadata(meta)
-            pq.write_table(table, self.path)
-        else:
-            self._file.flush()
-            self._file.close()
+
+def _journal_to_parquet(journal: Path, path: Path) -> int:
+    """Copy a journal into ``path`` in row groups (bounded memory); remove the journal. Rows copied."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tmp = path.with_name(path.name + ".tmp")
+    batches, schema = _read_journal(journal)
+    rows = 0
+    with pq.ParquetWriter(tmp, schema) as writer:
+        group: list[Any] = []
+        n = 0
+        for b in batches:
+            group.append(b)
+            n += b.num_rows
+            if n >= PARQUET_ROW_GROUP_ROWS:
+                writer.write_table(pa.Table.from_batches(group, schema=schema))
+                rows += n
+                group, n = [], 0
+        if group or rows == 0:
+            writer.write_table(pa.Table.from_batches(group, schema=schema))
+            rows += n
+    os.replace(tmp, path)
+    journal.unlink(missing_ok=True)
+    return rows
+
+
+def _read_journal(journal: Path) -> tuple[Any, Any]:
+    """(iterator of the journal's record batches up to the last whole one, schema)."""
+    import pyarrow as pa
+
+    f = pa.OSFile(str(journal), "rb")
+    reader = pa.ipc.open_stream(f)
+
+    def batches() -> Any:
+        try:
+            while True:
+                try:
+                    yield reader.read_next_batch()
+                except StopIteration:
+                    return
+                except (pa.ArrowInvalid, OSError):  # a block cut short by a kill: the rest is gone
+                    return
+        finally:
+            f.close()
+
+    return batches(), reader.schema
+
+
+def recover(path: str | Path) -> int:
+    """Turn the journal of a killed Parquet log into ``path``; the rows recovered (0: no journal)."""
+    j = journal_path(path)
+    if not j.exists():
+        return 0
+    return _journal_to_parquet(j, Path(path))
 
 
 def read_log(path: str | Path) -> dict[str, Any]:
@@ -427,10 +515,15 @@ def read_log(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if p.suffix.lower() == ".parquet":
         try:
+            import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError as exc:
             raise RuntimeError(f"{p}: reading a .parquet log needs pyarrow (pip install pyarrow)") from exc
-        table = pq.read_table(p)
+        if not p.exists() and journal_path(p).exists():  # a run killed before it closed its log
+            batches, schema = _read_journal(journal_path(p))
+            table = pa.Table.from_batches(list(batches), schema=schema)
+        else:
+            table = pq.read_table(p)
         return {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}
     with p.open(newline="") as f:
         reader = csv.reader(f)

@@ -7,7 +7,8 @@ between records. Timestamps are wall-clock (that is what the readers expect); th
 the simulation's own ``time_usec`` fields.
 
 ``TlogWriter`` is thread-safe (the GCS endpoint sends heartbeats from a thread of its own),
-buffers in memory and writes through at least once a second and on :meth:`TlogWriter.close`.
+buffers in memory and writes through at least once a second and on :meth:`TlogWriter.close`: a
+killed process loses at most the last second, and memory holds at most a second of frames.
 The default stamp is taken under the writer's lock and never goes backwards (a wall clock stepped
 back by NTP repeats the last stamp), so the records of all threads are in file order and in time
 order at once, which is what the readers' time-based seeking and MAVExplorer's plots assume.
@@ -19,6 +20,8 @@ import struct
 import threading
 import time
 from pathlib import Path
+
+from common.shutdown import final_flush
 
 _STAMP = struct.Struct(">Q")
 FLUSH_PERIOD_S = 1.0
@@ -70,19 +73,21 @@ class TlogWriter:
             self.flush()
 
     def close(self) -> None:
-        """Flush and close; safe to call more than once and from any thread."""
-        self._stop.set()
-        if self._flusher is not threading.current_thread():
-            self._flusher.join(timeout=2.0)
-        with self._lock:
-            if self._closed:
-                return
-            self._closed = True
-            if self._chunks:
-                self._file.write(b"".join(self._chunks))
-                self._chunks.clear()
-            self._file.flush()
-            self._file.close()
+        """Flush and close; safe to call more than once and from any thread (a stop signal meanwhile
+        is ignored: :func:`common.shutdown.final_flush`)."""
+        with final_flush():
+            self._stop.set()
+            if self._flusher is not threading.current_thread():
+                self._flusher.join(timeout=2.0)
+            with self._lock:
+                if self._closed:
+                    return
+                self._closed = True
+                if self._chunks:
+                    self._file.write(b"".join(self._chunks))
+                    self._chunks.clear()
+                self._file.flush()
+                self._file.close()
 
     def __enter__(self) -> TlogWriter:
         return self

@@ -29,13 +29,20 @@ Entities (units in the names of the plot series):
     autopilot/mode, autopilot/armed   StateChange lanes (when a flyer reports its state)
 
 The hot loop only copies a few numbers into preallocated numpy buffers at ``rate_hz``; every
-``flush_every`` samples (default: 20 s of sim time) they go to rerun as columns (``send_columns``),
+``flush_every`` samples (default: :data:`FILE_FLUSH_S` = 5 s of sim time), and at least every
+:data:`FILE_WALL_FLUSH_S` of wall time, they go to rerun as columns (``send_columns``),
 a dozen calls per flush. A flush costs ~4 ms of Python whatever its size (rerun's wrappers, not the
 data), so a live viewer is fed by *wall* time, every :data:`LIVE_FLUSH_S` (and when the buffer is
 full): its cost is bounded per wall second (~2 %) however far ahead of real time the run goes,
 where a flush per simulated second doubled the loop time of an as-fast-as-possible run.
 The blades are sampled at ``rate_hz``: a rotor at 1000 rad/s turns ~20 rad between samples, so
 the viewer shows the true angle stroboscopically (its apparent speed is aliased, not its angle).
+
+No recording is lost: the file sink writes what it is sent as it goes, so a killed run (SIGKILL,
+a crash) leaves a file with everything up to the last flush (<= 5 s of sim time, <= 1 s of wall
+time). Only the footer that rerun adds on a clean close is missing: the viewer and
+``rerun.chunk.RrdReader`` load such a file, ``rerun rrd verify --check-footers false`` accepts it,
+and ``rerun rrd migrate`` rewrites it with a footer.
 """
 
 from __future__ import annotations
@@ -75,7 +82,8 @@ from vehicle.layout import (
 TIMELINE = "sim_time"
 APPLICATION_ID = "quadsitl"
 DEFAULT_RATE_HZ = 50.0
-FILE_FLUSH_S = 20.0  # [s] of sim time per flush (buffer size)
+FILE_FLUSH_S = 5.0  # [s] of sim time per flush at most (buffer size): what a SIGKILL can lose
+FILE_WALL_FLUSH_S = 1.0  # [s] of wall time between flushes to a file (a slow run loses <= 1 s)
 LIVE_FLUSH_S = 0.25  # [s] of wall time between flushes to a live viewer
 # battery state-of-charge thresholds [-] reported as events on the way down
 SOC_THRESHOLDS = (0.5, 0.3, 0.15, 0.05)
@@ -197,7 +205,8 @@ class RerunRecorder:
         self._cut_reported = False
         self._mode: str | None = None
         self._armed: bool | None = None
-        self._next_live_flush = time.monotonic() + LIVE_FLUSH_S
+        self._flush_period_s = LIVE_FLUSH_S if self.live is not None else FILE_WALL_FLUSH_S
+        self._next_live_flush = time.monotonic() + self._flush_period_s
         self._log_static(sim)
 
     def __call__(self, time_us: int) -> None:
@@ -218,10 +227,10 @@ class RerunRecorder:
         self.samples += 1
         if self._n == self.flush_every:
             self.flush()
-        elif self.live is not None:
+        elif self.live is not None or (self._n & 15) == 0:  # a file: looked at every 16 samples
             now = time.monotonic()
             if now >= self._next_live_flush:
-                self._next_live_flush = now + LIVE_FLUSH_S
+                self._next_live_flush = now + self._flush_period_s
                 self.flush()
 
     def log_event(self, time_us: int, text: str, severity: int = 6) -> None:
@@ -255,12 +264,15 @@ class RerunRecorder:
         if self._closed or self._rec is None:
             self._closed = True
             return
-        try:
-            self.flush()
-            self._rec.flush(timeout_sec=30.0)
-        finally:
-            self._closed = True
-            self._rec.disconnect()
+        from common.shutdown import final_flush
+
+        with final_flush():  # a second Ctrl-C must not cut the recording's end (and footer) off
+            try:
+                self.flush()
+                self._rec.flush(timeout_sec=30.0)
+            finally:
+                self._closed = True
+                self._rec.disconnect()
 
     # --- internals ------------------------------------------------------------------------------
     def _state_change(self, time_us: int, st: FlightState) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 from collections.abc import Mapping, Sequence
@@ -121,10 +122,16 @@ def run_json(scenario: Any, result: Any, **extra: Any) -> dict[str, Any]:
 
 
 def write_json(path: str | Path, doc: Mapping[str, Any]) -> None:
-    """Write ``doc`` as indented JSON (parents created)."""
+    """Write ``doc`` as indented JSON (parents created): to a temporary name, then renamed, inside a
+    final flush (a signal meanwhile is ignored), so the file is whole or absent, never cut short."""
+    from common.shutdown import final_flush
+
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    with final_flush():
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        os.replace(tmp, out)
 
 
 def add_requirement_arguments(parser: argparse.ArgumentParser) -> None:
@@ -187,21 +194,20 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--payload-kg", type=float, metavar="KG", help="override payload.mass_kg [kg]")
 
 
-def _raise_keyboard_interrupt(_signum: int, _frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def install_stop_signals() -> None:
     """Make SIGINT and SIGTERM end a run the way Ctrl-C does: summary printed, logs flushed.
 
     A job started in the background by a non-interactive shell (CI runners, ``cmd &``) inherits
     SIGINT as *ignored*, and Python then never raises KeyboardInterrupt; SIGTERM (``docker stop``,
-    CI time-outs) would kill without flushing. Only the main thread can install handlers.
+    CI time-outs) would kill without flushing. Only the main thread can install handlers. A second
+    signal, or one during the closing of a log, is ignored (:mod:`common.shutdown`).
     """
     import threading
 
+    from common.shutdown import on_stop_signal
+
     if threading.current_thread() is not threading.main_thread():
         return
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    signal.signal(signal.SIGINT, on_stop_signal)
+    signal.signal(signal.SIGTERM, on_stop_signal)
 

@@ -1,0 +1,54 @@
+"""Stopping on a signal without losing a log: the first SIGINT/SIGTERM stops, the rest wait.
+
+:func:`on_stop_signal` is the handler ``sitl`` installs for SIGINT and SIGTERM. The first signal
+raises ``KeyboardInterrupt`` in the main thread (the run ends, its ``finally`` blocks close the
+logs). Any later signal, and any signal while a :func:`final_flush` block runs (a log being closed,
+the JSON summary being written), is ignored with one line on stderr: a second Ctrl-C during the
+final flush used to interrupt it and lose the Parquet log. SIGKILL still ends the process at once;
+the logs are written so that it loses at most their last seconds.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+
+class _State:
+    stopping = False  # a stop signal has been taken
+    flushing = 0  # final_flush blocks running (any thread)
+    lock = threading.Lock()
+
+
+def stopping() -> bool:
+    """True once a stop signal has been taken."""
+    return _State.stopping
+
+
+@contextmanager
+def final_flush() -> Iterator[None]:
+    """A block that must run to its end: stop signals meanwhile are ignored."""
+    with _State.lock:
+        _State.flushing += 1
+    try:
+        yield
+    finally:
+        with _State.lock:
+            _State.flushing -= 1
+
+
+def on_stop_signal(signum: int, _frame: object) -> None:
+    """The SIGINT/SIGTERM handler: stop once (KeyboardInterrupt); never interrupt a final flush."""
+    if _State.stopping or _State.flushing:
+        print(f"sitl: signal {signum} ignored: writing the logs (SIGKILL loses their last seconds)",
+              file=sys.stderr)  # fmt: skip
+        return
+    _State.stopping = True
+    raise KeyboardInterrupt
+
+
+def reset() -> None:
+    """Forget a taken stop signal (tests; a program that runs again after an interrupt)."""
+    _State.stopping = False
