@@ -63,6 +63,7 @@ from bridges.px4.payload_link import (
     PX4_PAYLOAD_REMOTE_BASE_PORT,
     Px4PayloadLink,
 )
+from bridges.px4.wire import WireEncoder
 from sitl.clock import Pacer
 from sitl.messages import (
     HilActuatorControls,
@@ -210,6 +211,7 @@ class Px4Backend:
         self.stats.frames = self._splitter.stats
         cfg = self.config
         self._link = new_link(cfg.sysid, SIM_COMPID)  # our frames on the TCP link
+        self._wire = WireEncoder(self._link)  # the hot frames, without pymavlink objects
         self._listener: socket.socket | None = None
         self._conn: socket.socket | None = None
         self._poller: Any = None
@@ -532,22 +534,22 @@ class Px4Backend:
 
     def _send_sensors(self, time_us: int, sim: Any) -> None:
         sample = sim.sample_sensors()
-        link = self._link
+        wire = self._wire
         st = self.stats
-        out = encode(link, build_hil_sensor(sample))
+        out = wire.encode(build_hil_sensor(sample))
         st.hil_sensor_sent += 1
         tlog = self.tlog
         if tlog is not None:
             tlog.write(out)
         gps = build_hil_gps(sample)
         if gps is not None:
-            frame = encode(link, gps)
+            frame = wire.encode(gps)
             out += frame
             st.hil_gps_sent += 1
             if tlog is not None:
                 tlog.write(frame)
         if self._hsq_interval_us is not None and time_us >= self._hsq_next_us:
-            frame = encode(link, build_hil_state_quaternion(sample))
+            frame = wire.encode(build_hil_state_quaternion(sample))
             out += frame
             if tlog is not None:
                 tlog.write(frame)

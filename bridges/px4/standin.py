@@ -3,9 +3,11 @@
 PX4 itself is not installable from a package registry, so this client does what the reference
 (section C) says PX4 does: it connects to the simulator (retrying), sends one HEARTBEAT and a
 ``SET_MESSAGE_INTERVAL(HIL_STATE_QUATERNION, 5000 us)``, and answers every HIL_SENSOR with a
-HIL_ACTUATOR_CONTROLS whose ``time_usec`` is that sensor time (lockstep). It parses with pymavlink
-(robust parsing), records what it received and sent, and can be told to delay, stay silent, inject
-bytes before an answer, or hang up.
+HIL_ACTUATOR_CONTROLS whose ``time_usec`` is that sensor time (lockstep). It frames what it
+receives with the CRC-checked splitter (:mod:`bridges.px4.frames`; frames it cannot check count as
+``bad_data``) and decodes each frame with pymavlink, records what it received and sent, answers with
+:mod:`bridges.px4.wire` frames, and can be told to delay, stay silent, inject bytes before an
+answer, or hang up.
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from bridges.mavlink.codec import encode, new_link
+from bridges.mavlink.codec import new_link
+from bridges.px4.frames import FrameSplitter
+from bridges.px4.wire import WireEncoder
 from sitl.messages import HilActuatorControls
 
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
@@ -96,6 +100,8 @@ class Px4StandIn:
         self.request_state_quaternion = request_state_quaternion
         self.answer_time = answer_time or (lambda t: t)  # PX4 echoes the sensor time (its clock)
         self.link = new_link(sysid, compid)
+        self._wire = WireEncoder(self.link)
+        self._splitter = FrameSplitter()
         self.log = StandInLog()
         self.error: BaseException | None = None
         self._thread: threading.Thread | None = None
@@ -157,7 +163,7 @@ class Px4StandIn:
                     data = sock.recv(65536)
                     if not data:
                         return
-                    for m in link.parse_buffer(data) or []:
+                    for m in self._messages(data):
                         if self._record(m):
                             pending.append(m)
                 while pending:
@@ -174,7 +180,8 @@ class Px4StandIn:
                     out = self.inject(idx) if self.inject is not None else b""
                     controls, mode = self.controls(m.time_usec)
                     t_answer = self.answer_time(m.time_usec)
-                    out += encode(link, HilActuatorControls(t_answer, list(controls), mode, FLAG_LOCKSTEP))
+                    answer = HilActuatorControls(t_answer, list(controls), mode, FLAG_LOCKSTEP)
+                    out += self._wire.encode(answer)
                     sock.sendall(out)
                     self.log.answers += 1
                     self.log.events.append(("tx", "HIL_ACTUATOR_CONTROLS", m.time_usec))
@@ -194,11 +201,24 @@ class Px4StandIn:
                     return
                 if not data:
                     return
-                for m in self.link.parse_buffer(data) or []:
+                for m in self._messages(data):
                     if self._record(m):  # recorded in order: in lockstep this is a violation
                         self._pending.append(m)
         finally:
             sock.setblocking(True)
+
+    def _messages(self, data: bytes) -> list[Any]:
+        """The pymavlink messages of the checked frames in ``data`` (dropped bytes count as bad_data)."""
+        sp = self._splitter
+        dropped = sp.stats.garbage_bytes
+        sp.feed(data)
+        out = []
+        decode = self.link.decode
+        while (f := sp.next_frame()) is not None:
+            out.append(decode(bytearray(f.raw)))
+        if sp.stats.garbage_bytes > dropped:
+            self.log.bad_data += 1
+        return out
 
     def _record(self, m: Any) -> bool:
         """Record a received message; True if it is a HIL_SENSOR to answer."""

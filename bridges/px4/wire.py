@@ -34,7 +34,7 @@ def _flattener(record_type: type) -> Callable[[Any], Any]:
     if names != list(cls.fieldnames):
         raise TypeError(f"{record_type.__name__} fields are not {cls.__name__}'s in order")
     wire = list(cls.ordered_fieldnames)
-    arrays = {n for i, n in enumerate(cls.fieldnames) if cls.array_lengths[i]}
+    arrays = {n for i, n in enumerate(cls.ordered_fieldnames) if cls.array_lengths[i]}  # wire order
     get_all = attrgetter(*wire)
     if not arrays:  # one C-level getter gives them all
         return get_all
