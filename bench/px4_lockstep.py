@@ -3,9 +3,13 @@
 The bridge (``bridges.px4.Px4Backend`` on the runner's scheduler, exactly as ``sitl run --autopilot
 px4`` runs it: 1 kHz physics, 250 Hz HIL_SENSOR, HIL_GPS 10 Hz, HIL_STATE_QUATERNION at 200 Hz as
 requested, BATTERY_STATUS 10 Hz to a UDP sink) runs in this process; the stand-in
-(``bridges.px4.standin.Px4StandIn``: pymavlink parsing, one HIL_ACTUATOR_CONTROLS per HIL_SENSOR) runs
-in a child process, so the two do not share an interpreter lock. One round trip = one HIL_SENSOR out,
-its answer in, 4 physics steps.
+(``bridges.px4.standin.Px4StandIn``: CRC-checked framing, pymavlink decoding, one
+HIL_ACTUATOR_CONTROLS per HIL_SENSOR) runs in a child process, so the two do not share an interpreter
+lock. One round trip = one HIL_SENSOR out, its answer in, 4 physics steps. Between two processes
+each round trip waits for the other to be scheduled, so on a shared machine the rate says more
+about the load than about the bridge; the third figure takes that out: the PX4 side answers in the
+bridge's own thread, inside its send, over the same TCP socket (the bridge's ceiling, with its CPU
+time per round trip). The target: >= 10,000 /s, so that PX4, never the bridge, sets the pace.
 
 Then the per-round-trip cost of the bridge's own work is taken apart in-process (no socket).
 
@@ -117,6 +121,73 @@ def one_run(sim_seconds: float, kind: str = "pymavlink") -> dict:
     return {"round_trips": n, "wall_s": wall, "rate": n / wall, "stats": backend.stats}
 
 
+def answered_run(sim_seconds: float) -> dict:
+    """The bridge's own ceiling: the same backend, scheduler and TCP socket, but the PX4 side answers
+    in this thread, inside the bridge's send (its answer is on the socket before the bridge waits),
+    so no round trip waits for another process to be scheduled. Rate over the lockstep phase."""
+    import struct
+
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    from bridges.px4 import Px4Backend, Px4Config
+    from bridges.px4.frames import crc16
+    from bridges.px4.standin import MODE_ARMED
+    from sitl.runner import backend_task
+    from sitl.scheduler import Scheduler
+    from sitl.simulation import Simulation
+
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    cfg = Px4Config(port=0, battery_port=sink.getsockname()[1], battery_local_port=0)
+    backend = Px4Backend(cfg, log=lambda _s: None)
+    sim = Simulation(ground_scenario(sim_seconds))
+    sched = Scheduler(sim)
+    sched.every(backend.rate_hz, backend_task(backend, sim), "px4")
+    backend.start()
+    peer = socket.create_connection(backend.address)
+    peer.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    link = mavlink2.MAVLink(None, 1, 1)
+    hello = mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(link)
+    hello += mavlink2.MAVLink_command_long_message(0, 0, 511, 0, 115, 5000, 0, 0, 0, 0, 0).pack(link)
+    peer.sendall(hello)
+    peer.setblocking(False)
+    body = struct.Struct("<QQ16fB")
+    controls = [0.3] * 4 + [0.0] * 12
+    send = backend._send
+    answered = {"t": -1}
+
+    def send_and_answer(data: bytes) -> None:
+        send(data)
+        try:
+            while peer.recv(1 << 20):  # PX4 reads everything the bridge sent
+                pass
+        except BlockingIOError:
+            pass
+        t = backend._sent_time_us
+        if t != answered["t"] and t > 0:
+            answered["t"] = t
+            payload = body.pack(t, 1, *controls, MODE_ARMED)
+            frame = bytes((0xFD, len(payload), 0, 0, 0, 1, 1, 93, 0, 0)) + payload
+            crc = crc16(frame[1:], 47)
+            peer.sendall(frame + bytes((crc & 0xFF, crc >> 8)))
+
+    backend._send = send_and_answer
+    try:
+        sched.run_until(sim.physics_dt_us * 8)
+        n0 = backend.stats.lockstep_steps
+        t0 = time.perf_counter()
+        c0 = time.process_time()
+        sched.run_until(round(sim_seconds * 1e6))
+        wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+        n = backend.stats.lockstep_steps - n0
+    finally:
+        backend.stop()
+        peer.close()
+        sink.close()
+    return {"round_trips": n, "wall_s": wall, "rate": n / wall, "cpu_us": cpu / max(n, 1) * 1e6}
+
+
 def cost_breakdown(n: int = 20000) -> list[tuple[str, float]]:
     """Per-round-trip cost [µs] of each piece of the bridge's work, measured in-process."""
     from bridges.mavlink.codec import actuator_controls_from_payload, encode, new_link
@@ -175,10 +246,20 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (the 2 cores are shared)")
     one_run(0.2)  # warm-up: kernel cache, imports
     for kind, label in (
-        ("pymavlink", "pymavlink stand-in (parses every frame, packs each answer with pymavlink)"),
+        ("pymavlink", "pymavlink stand-in (decodes every frame with pymavlink)"),
         ("raw", "raw stand-in (struct + CRC, no pymavlink): the bridge's own ceiling"),
     ):
         report(kind, label, args)
+    runs = [answered_run(args.sim_seconds) for _ in range(args.repeats)]
+    rates = [r["rate"] for r in runs]
+    med = statistics.median(rates)
+    print("answered in-thread (the PX4 side answers inside the bridge's send: no process switch):")
+    print("  round trips/s per run: " + ", ".join(f"{r:,.0f}" for r in rates))
+    print(
+        f"  best {max(rates):,.0f} /s, median {med:,.0f} /s ({1e6 / med:.0f} us each; CPU "
+        f"{statistics.median(r['cpu_us'] for r in runs):.0f} us each)  (target >= 10,000 /s: median "
+        f"{'met' if med >= 10000 else 'NOT met'})"
+    )
     print("bridge work per round trip (in-process, best of 3 x 20,000):")
     total = 0.0
     for name, us in cost_breakdown():
@@ -204,8 +285,8 @@ def report(kind: str, label: str, args: argparse.Namespace) -> None:
     print(f"  best {best:,.0f} /s ({1e6 / best:.0f} us each), median {med:,.0f} /s ({1e6 / med:.0f} us each)")
     verdict = {True: "met", False: "NOT met"}
     print(
-        f"  real-time factor at the median: {med * 0.004:.1f}x  (target >= 5,000 /s: "
-        f"best {verdict[best >= 5000]}, median {verdict[med >= 5000]})"
+        f"  real-time factor at the median: {med * 0.004:.1f}x  (target >= 10,000 /s: "
+        f"best {verdict[best >= 10000]}, median {verdict[med >= 10000]})"
     )
     fr = st.frames
     print(
