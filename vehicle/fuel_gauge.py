@@ -12,7 +12,8 @@ until the loaded voltage reaches the cut-off, as a share of the charge a full pa
 
 with ``s`` the coulomb-counted SoC (initial SoC minus the measured charge over the capacity), ``I``
 the measured current low-pass filtered over ``CURRENT_FILTER_TAU_S`` (a current step does not make
-the gauge jump), ``R_dc`` the pack's steady-state resistance (R0 + R1 + R2 of the Thevenin model,
+the gauge jump) times ``LOAD_MARGIN`` (the return and landing draw more than the hover the filter
+saw: a climb, the turn home, and a constant-power load's current rising as the pack sags), ``R_dc`` the pack's steady-state resistance (R0 + R1 + R2 of the Thevenin model,
 the series resistance of the others) and ``EMF`` the pack model's own open-circuit voltage.
 The current rises as the pack sags (constant power), so the gauge falls a little faster than the
 coulomb count near the end: at the cut-off it reads ~0 %.
@@ -37,6 +38,10 @@ from vehicle.layout import (
 from vehicle.model import pack_emf
 
 CURRENT_FILTER_TAU_S = 5.0  # [s] low-pass of the measured current (a hover-to-climb step settles)
+# [-] the cut-off is reckoned at this multiple of the filtered current. A full-pack hover with real
+# PX4 v1.16 (COM_LOW_BAT_ACT 3) and no margin returned at 7 %, landed at 5 % and touched down with
+# the bus at 9.08 V for a 9.0 V cut-off (21 A in the return): too thin; 1.25 leaves ~6 % of the pack.
+LOAD_MARGIN = 1.25
 SOC_GRID = 401  # points of the EMF(s) table the cut-off SoC is found on (0.25 % steps)
 BATTERY_THEVENIN = 2
 
@@ -86,7 +91,7 @@ class FuelGauge:
             self._current_a += a * (current_a - self._current_a)
         self._last_us = time_us
         soc = self.initial_soc - consumed_c / self.capacity_c
-        s_cut = self._cutoff_soc = self.cutoff_soc(self._current_a)
+        s_cut = self._cutoff_soc = self.cutoff_soc(LOAD_MARGIN * self._current_a)
         if s_cut >= 1.0:
             return 0.0
         return min(100.0, max(0.0, 100.0 * (soc - s_cut) / (1.0 - s_cut)))
