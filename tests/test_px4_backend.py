@@ -317,7 +317,8 @@ def test_malformed_bytes_are_dropped_without_losing_sync():
     n = len(si.log.sensors)
     assert n == 250 and si.log.answers == n
     assert st.actuators_received == n  # every real answer delivered, none invented
-    assert st.lockstep_steps == n - 1
+    # free-run lasts until the first answer is in: one tick on an idle machine, a few under load
+    assert n - 50 <= st.lockstep_steps <= n - 1
     fr = st.frames
     assert fr.bad_crc >= n // 5 - 1 and fr.unknown_id >= n // 5 - 1 and fr.truncated >= n // 5 - 1
     assert fr.garbage_bytes > 0

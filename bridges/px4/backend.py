@@ -320,7 +320,8 @@ class Px4Backend:
         if self._conn is None:
             self._connect()
         try:
-            self._poll()
+            if not self._lockstep:  # in lockstep the wait for the answer reads whatever came first
+                self._poll()
             if time_us <= 0:
                 return  # time_usec 0 is PX4's "never": the first HIL_SENSOR carries one period
             self._send_sensors(time_us, sim)
