@@ -13,8 +13,9 @@ until the loaded voltage reaches the cut-off, as a share of the charge a full pa
 with ``s`` the coulomb-counted SoC (initial SoC minus the measured charge over the capacity), ``I``
 the measured current low-pass filtered over ``CURRENT_FILTER_TAU_S`` (a current step does not make
 the gauge jump) times ``LOAD_MARGIN`` (the return and landing draw more than the hover the filter
-saw: a climb, the turn home, and a constant-power load's current rising as the pack sags), ``R_dc`` the pack's steady-state resistance (R0 + R1 + R2 of the Thevenin model,
-the series resistance of the others) and ``EMF`` the pack model's own open-circuit voltage.
+saw: a climb, the turn home, and a constant-power load's current rising as the pack sags),
+``R_dc`` the pack's steady-state resistance (R0 + R1 + R2 of the Thevenin model, the series
+resistance of the others) and ``EMF`` the pack model's own open-circuit voltage.
 The current rises as the pack sags (constant power), so the gauge falls a little faster than the
 coulomb count near the end: at the cut-off it reads ~0 %.
 """
