@@ -14,16 +14,20 @@ class ViewerError(RuntimeError):
     """The recording cannot be shown (no file, no viewer, no display)."""
 
 
-def viewer_command(path: Path) -> list[str]:
-    """The command that opens ``path``: the ``rerun`` executable of the installed rerun-sdk."""
+def rerun_executable() -> str:
+    """The ``rerun`` executable of the installed rerun-sdk (next to this Python first, then PATH)."""
+    cand = Path(sys.executable).parent / "rerun"
+    if cand.exists():
+        return str(cand)
     exe = shutil.which("rerun")
     if exe is None:
-        exe_dir = Path(sys.executable).parent
-        cand = exe_dir / "rerun"
-        if not cand.exists():
-            raise ViewerError("the rerun viewer is not installed (pip install 'quadsitl[telemetry]')")
-        exe = str(cand)
-    return [exe, str(path)]
+        raise ViewerError("the rerun viewer is not installed (pip install 'quadsitl[telemetry]')")
+    return exe
+
+
+def viewer_command(path: Path) -> list[str]:
+    """The command that opens ``path``: the ``rerun`` executable of the installed rerun-sdk."""
+    return [rerun_executable(), str(path)]
 
 
 def open_recording(path: str | Path, wait: bool = False) -> subprocess.Popen[bytes]:
