@@ -15,13 +15,15 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import bridges.fmi  # noqa: F401  (fills the core hooks for imported FMUs: battery, load checks)
+from bridges.logs.columnar import AUTOPILOT_COLUMNS, ColumnarLog, FlightState
 from sitl.autopilot.battery import WARNING_NAMES
-from sitl.autopilot.types import MAIN_AUTO, SUB_LAND, SUB_RTL
+from sitl.autopilot.types import MAIN_AUTO, MODE_NAMES, SUB_LAND, SUB_RTL
 from sitl.embedded import EmbeddedAutopilotBackend
 from sitl.requirements import (
     DEFAULT_MAX_IMPACT_M_S,
@@ -125,8 +127,20 @@ class _Monitor:
         return bool(self.reason)
 
 
-def run_endurance(scenario: Scenario) -> EnduranceResult:
-    """Fly the endurance flight of ``scenario`` (see the module docstring)."""
+def autopilot_flight_state(ap: Any) -> Callable[[], FlightState]:
+    """What the embedded autopilot ``ap`` reports to a log: armed, mode name, position set-point."""
+
+    def state() -> FlightState:
+        sp = ap.setpoint.pos
+        return FlightState(bool(ap.armed), MODE_NAMES.get(ap.mode, str(ap.mode)),
+                           (float(sp[0]), float(sp[1]), float(sp[2])))  # fmt: skip
+
+    return state
+
+
+def run_endurance(scenario: Scenario, log_path: str | Path | None = None) -> EnduranceResult:
+    """Fly the endurance flight of ``scenario`` (see the module docstring); ``log_path``: a
+    columnar log of it, with the autopilot's mode and set-point columns (for ``--report``)."""
     sim = Simulation(scenario)
     table = scenario.autopilot if scenario.autopilot else DEFAULT_TABLE
     backend = EmbeddedAutopilotBackend(sim, table=table)
@@ -144,12 +158,18 @@ def run_endurance(scenario: Scenario) -> EnduranceResult:
         sched.every(50, lambda _t: sim.update_wind(1.0 / 50), "wind")
     mon = _Monitor(sim, backend)
     sched.every(MONITOR_RATE_HZ, mon, "endurance monitor")
+    log = None
+    if log_path is not None:
+        log = ColumnarLog(log_path, extra_columns=AUTOPILOT_COLUMNS)
+        sched.every(scenario.log.rate_hz, log.sampler(sim, autopilot_flight_state(backend.autopilot)), "log")
     backend.start()
     t0 = time.perf_counter()
     try:
         sched.run_until(scenario.duration_us, mon.stop)
     finally:
         backend.stop()
+        if log is not None:
+            log.close()
     wall = time.perf_counter() - t0
     s = sim.summary()
     end = mon.reason or "duration reached"

@@ -23,11 +23,13 @@ A test::
 The fixture starts ``python -m sitl run SCENARIO --quiet ...`` on free UDP ports and hands back a
 :class:`SitlInstance`: ``mavsdk_url`` / ``gcs_url`` (what a MAVSDK script / a ground station
 connects to), ``mavsdk_port`` / ``gcs_port``, ``log_dir`` (stdout.txt, stderr.txt, scenario.toml,
-log.csv, summary.json), ``cmd``, ``pid``, ``stop()`` (Ctrl-C the run now, keeping its summary),
-``result(timeout=None) -> SitlResult``. At teardown, pass or fail, a still-running simulator gets
-SIGINT (it flushes its log and prints its summary), then SIGKILL after ``--sitl-grace`` seconds;
-a failing test's report shows the command, the exit status, the log folder and the end of the
-simulator's stderr.
+log.csv, summary.json, report.html), ``cmd``, ``pid``, ``stop()`` (Ctrl-C the run now, keeping its
+summary), ``result(timeout=None) -> SitlResult``. The result's ``report_path`` is the HTML flight
+report of the run (:mod:`sitl.report`: verdicts, plots, events; one file that opens offline),
+rewritten by ``assert_requirements`` with the verdicts of the limits the test asked for. At
+teardown, pass or fail, a still-running simulator gets SIGINT (it flushes its log and prints its
+summary), then SIGKILL after ``--sitl-grace`` seconds; a failing test's report shows the command,
+the exit status, the log folder and the end of the simulator's stderr.
 
 Settings, the marker first, then the command-line option, then the default:
 
@@ -84,6 +86,7 @@ import signal
 import socket
 import subprocess
 import sys
+import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -109,6 +112,7 @@ DEFAULT_SCENARIO = "hover"
 DEFAULT_TIMEOUT_S = 120.0
 DEFAULT_GRACE_S = 10.0
 LOCALHOST = "127.0.0.1"
+REPORT_NAME = "report.html"  # the HTML flight report in each test's log_dir (SitlResult.report_path)
 
 # marker keyword -> (command-line option dest, dotted scenario field or None for a run setting)
 _SETTINGS: dict[str, tuple[str | None, str | None]] = {
@@ -267,6 +271,8 @@ class SitlResult:
     returncode: int
     log_dir: Path
     source: str  # "json" or "stdout": where the summary was read from
+    log_path: Path | None = None  # the run's columnar log (the report's plots)
+    report_path: Path | None = None  # log_dir/report.html: the HTML flight report (None: not written)
 
     def __getitem__(self, key: str) -> Any:
         return self.summary[key]
@@ -316,9 +322,31 @@ class SitlResult:
         from sitl.requirements import exit_code_and_line
 
         __tracebackhide__ = True
-        code, line = exit_code_and_line(self.requirements(**limits))
+        reqs = self.requirements(**limits)
+        self.write_report(reqs)  # the report shows the verdicts of the limits the test asked for
+        code, line = exit_code_and_line(reqs)
         if code:
             raise AssertionError(line)
+
+    def write_report(self, requirements: list[Any] | None = None) -> Path | None:
+        """(Re)write ``log_dir/report.html`` (:mod:`sitl.report`) with ``requirements`` (default:
+        :meth:`requirements` with no limits); sets and returns :attr:`report_path`. A report that
+        cannot be written is a warning, never the test's failure."""
+        try:
+            from sitl.report import write_report
+
+            log = self.log_path if self.log_path is not None and self.log_path.is_file() else None
+            self.report_path = write_report(
+                self.log_dir / REPORT_NAME,
+                summary=self.summary,
+                requirements=self.requirements() if requirements is None else requirements,
+                log_path=log,
+                command="pytest sitl fixture",
+            )
+        except Exception as exc:  # noqa: BLE001  (a broken report must not hide the test's verdict)
+            warnings.warn(f"sitl: no flight report in {self.log_dir}: {exc}", stacklevel=2)
+            self.report_path = None
+        return self.report_path
 
 
 # --- the process ----------------------------------------------------------------------------
@@ -543,7 +571,8 @@ class SitlInstance:
             self.json_path.write_text(json.dumps(summary, indent=2, allow_nan=True), encoding="utf-8")
         if code not in (0, 130, -signal.SIGINT):
             raise SitlError(f"the simulator exited with status {code} ({self.describe()})")
-        self._result = SitlResult(summary, code, self.log_dir, source)
+        self._result = SitlResult(summary, code, self.log_dir, source, log_path=self.log_path)
+        self._result.write_report()
         return self._result
 
     def stderr_tail(self, lines: int = 15) -> str:

@@ -25,6 +25,24 @@ def rerun_executable() -> str:
     return exe
 
 
+def rerun_binary() -> str:
+    """The ``rerun`` program itself, not the ``bin/rerun`` Python wrapper that runs it as a child
+    (a signal to the wrapper would orphan the program): ``RERUN_CLI_PATH`` when set, as the
+    wrapper honours it, else the executable inside the ``rerun_cli`` package of the wheel."""
+    import importlib.util
+    import os
+
+    override = os.environ.get("RERUN_CLI_PATH")
+    if override:
+        return override
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin is not None:
+        exe = Path(spec.origin).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
+        if exe.is_file():
+            return str(exe)
+    return rerun_executable()
+
+
 def viewer_command(path: Path) -> list[str]:
     """The command that opens ``path``: the ``rerun`` executable of the installed rerun-sdk."""
     return [rerun_executable(), str(path)]

@@ -32,7 +32,7 @@ from threading import Thread
 from typing import IO, Any
 from urllib.parse import quote
 
-from bridges.rerun.viewer import ViewerError, rerun_executable
+from bridges.rerun.viewer import ViewerError, rerun_binary
 
 DEFAULT_WEB_PORT = 9090  # rerun's own default for its web viewer
 DEFAULT_HOST = "127.0.0.1"
@@ -129,7 +129,7 @@ class WebViewer:
     def command(self) -> list[str]:
         """The ``rerun`` command line of the server."""
         try:
-            exe = rerun_executable()
+            exe = rerun_binary()
         except ViewerError as exc:
             raise WebViewerError(str(exc)) from exc
         cmd = [

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from sitl.cli.browser import ReportLog, add_report_argument, command_line, write_run_report
 from sitl.cli.common import (
     add_requirement_arguments,
     add_scenario_arguments,
@@ -24,6 +25,7 @@ def register(sub: Any) -> None:
     endu.add_argument("--json", metavar="PATH", help="write the report as JSON")
     add_scenario_arguments(endu)
     add_requirement_arguments(endu)
+    add_report_argument(endu)
     endu.set_defaults(func=cmd_endurance)
 
 
@@ -33,9 +35,15 @@ def cmd_endurance(args: argparse.Namespace) -> int:
     from sitl.endurance import write_json as write_endurance_json
 
     scenario = load_scenario(args.scenario, scenario_overrides(args))
-    result = run_endurance(scenario)
-    print(format_report(result))
-    if args.json:
-        write_endurance_json(result, args.json)
-    reqs = requirements(result, **requirement_limits(args))
+    report_log = ReportLog(getattr(args, "report", None), getattr(args, "log", None))
+    try:
+        result = run_endurance(scenario, log_path=report_log.path)
+        print(format_report(result))
+        if args.json:
+            write_endurance_json(result, args.json)
+        reqs = requirements(result, **requirement_limits(args))
+        summary = {**result.to_dict(), "airframe": scenario.meta.airframe}
+        write_run_report(args.report, summary, report_log.path, command_line(), reqs, result.events)
+    finally:
+        report_log.cleanup()
     return report_requirements(args, "endurance", scenario, reqs, result.wall_s)

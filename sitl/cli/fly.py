@@ -12,6 +12,7 @@ import sys
 from typing import Any
 
 from bridges.mavlink.cli import add_fly_arguments
+from sitl.cli.browser import ReportLog, add_report_argument, command_line, write_run_report
 from sitl.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
@@ -44,6 +45,7 @@ def register(sub: Any) -> None:
     fly.add_argument("--json", metavar="PATH", help="write the summary as JSON (flight time, landing SoC)")
     add_scenario_arguments(fly)
     add_requirement_arguments(fly)
+    add_report_argument(fly)
     fly.set_defaults(func=cmd_fly)
 
 
@@ -77,20 +79,28 @@ def cmd_fly(args: argparse.Namespace) -> int:
         from bridges.logs.tlog import TlogWriter
 
         tlog = backend.endpoint.tlog = TlogWriter(args.tlog)
+    report_log = ReportLog(getattr(args, "report", None), getattr(args, "log", None))
     try:
-        result = fly(scenario, backend, None, True, stop_when_done=True, log_path=getattr(args, "log", None))
+        result = fly(scenario, backend, None, True, stop_when_done=True, log_path=report_log.path)
     finally:
         close_tlog(tlog)
+    events = [[t * 1e-6, sev, text] for t, sev, text in backend.events]
+    doc = run_json(scenario, result, mission=str(args.file), events=events)
     if getattr(args, "json", None):
-        events = [[t * 1e-6, sev, text] for t, sev, text in backend.events]
-        write_json(args.json, run_json(scenario, result, mission=str(args.file), events=events))
+        write_json(args.json, doc)
+    if getattr(args, "log", None) is None:
+        result.log_path = None  # the report's temporary log is no output of the run
     print(format_summary(scenario, result))
     for t_us, _sev, text in backend.events:
         print(f"event         {t_us * 1e-6:8.2f} s  {text}")
-    if result.interrupted:
-        return EXIT_INTERRUPTED
     from sitl.requirements import annotate_unmet, standard_requirements
 
     reqs = standard_requirements(result.summary, **requirement_limits(args))
     reqs = annotate_unmet(reqs, str(result.summary.get("flight_end", "")))
+    try:
+        write_run_report(args.report, doc, report_log.path, command_line(), reqs, events)
+    finally:
+        report_log.cleanup()
+    if result.interrupted:
+        return EXIT_INTERRUPTED
     return report_requirements(args, "fly", scenario, reqs, result.wall_s)

@@ -8,6 +8,16 @@ from typing import Any
 
 from bridges.mavlink.cli import add_run_arguments as add_mavlink_arguments
 from bridges.px4.cli import add_px4_arguments
+from sitl.cli.browser import (
+    ReportLog,
+    add_report_argument,
+    add_web_argument,
+    command_line,
+    linger,
+    start_web,
+    web_live_url,
+    write_run_report,
+)
 from sitl.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
@@ -76,6 +86,8 @@ def add_telemetry_arguments(parser: argparse.ArgumentParser) -> None:
         "--can", metavar="BUS", help="DroneCAN output: virtual, virtual:NAME or socketcan:IFACE (e.g. vcan0)"
     )
     tel.add_argument("--can-node-id", type=int, default=10, metavar="N", help="DroneCAN node id (10)")
+    add_web_argument(tel)
+    add_report_argument(tel)
 
 
 def _default_scenario(args: argparse.Namespace) -> str:
@@ -111,8 +123,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.scenario is None:
         args.scenario = _default_scenario(args)
     if wants_serve(args):
+        if getattr(args, "web", None) is not None or getattr(args, "report", None):
+            print("sitl: --web and --report work on headless runs for now (add --no-serve)", file=sys.stderr)
+            return EXIT_BAD_INPUT
         return serve(args)
-    from sitl.runner import run_scenario  # imported late: it compiles the kernel
 
     overrides = scenario_overrides(args)
     px4 = getattr(args, "autopilot", None) == "px4"
@@ -132,7 +146,33 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         backend = backend_from_args(args, scenario)
         mode = "lockstep"  # the PX4 backend paces (free-run at real time, --speed-factor in lockstep)
-    taps = telemetry_taps(args)
+    from bridges.web import WebViewerError
+
+    web = None
+    try:
+        web = start_web(getattr(args, "web", None))
+        taps = telemetry_taps(args, web_live_url(args, web))
+    except WebViewerError as exc:
+        if web is not None:
+            web.close()
+        print(f"sitl: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    report_log = ReportLog(getattr(args, "report", None), args.log)
+    try:
+        return _run_headless(args, scenario, mode, backend, taps, web, report_log)
+    finally:
+        report_log.cleanup()
+        if web is not None:
+            web.close()
+
+
+def _run_headless(
+    args: argparse.Namespace, scenario: Any, mode: str | None, backend: Any, taps: list[Any], web: Any,
+    report_log: ReportLog,
+) -> int:  # fmt: skip
+    """The headless ``sitl run``: fly, write ``--json`` / ``--report``, print, linger for ``--web``."""
+    from sitl.runner import run_scenario
+
     tlog = None
     if args.tlog:
         from bridges.logs.tlog import TlogWriter
@@ -144,7 +184,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         result = run_scenario(
             scenario,
-            log_path=args.log,
+            log_path=report_log.path,
             clock_mode=mode,
             speedup=args.speedup,
             progress=not args.quiet,
@@ -161,10 +201,15 @@ def cmd_run(args: argparse.Namespace) -> int:
             tlog.close()
     if tlog is not None:
         print(f"tlog          {tlog.path} ({tlog.frames_written} frames)")
+    doc = run_json(scenario, result)
     if getattr(args, "json", None):  # first: a closed stdout must not lose it
-        write_json(args.json, run_json(scenario, result))
+        write_json(args.json, doc)
+    if args.log is None:
+        result.log_path = None  # the report's temporary log is no output of the run
     print(format_summary(scenario, result))
     print_tap_lines(taps)
+    write_run_report(getattr(args, "report", None), doc, report_log.path, command_line())
+    linger(web, result.interrupted)
     return EXIT_INTERRUPTED if result.interrupted else 0
 
 
@@ -181,13 +226,15 @@ def print_tap_lines(taps: list[Any]) -> None:
             )
 
 
-def telemetry_taps(args: argparse.Namespace) -> list[Any]:
-    """The telemetry taps asked for on the command line (rerun, DroneCAN)."""
+def telemetry_taps(args: argparse.Namespace, live: str | None = None) -> list[Any]:
+    """The telemetry taps asked for on the command line (rerun, DroneCAN). ``live``: the rerun
+    recorder's live sink (default ``--rerun-live``; the web viewer's gRPC URL with ``--web``)."""
     taps: list[Any] = []
-    if getattr(args, "rerun", None) or getattr(args, "rerun_live", None):
+    live = live if live is not None else getattr(args, "rerun_live", None)
+    if getattr(args, "rerun", None) or live:
         from bridges.rerun import RerunRecorder
 
-        taps.append(RerunRecorder(args.rerun, live=args.rerun_live, rate_hz=args.rerun_rate))
+        taps.append(RerunRecorder(args.rerun, live=live, rate_hz=args.rerun_rate))
     if getattr(args, "can", None):
         from bridges.can import DroneCanNode
 
