@@ -13,6 +13,7 @@ URLs are kept in :attr:`Browser.external`, so a test can say what went out.
 
 from __future__ import annotations
 
+import base64
 import os
 import shutil
 import tempfile
@@ -65,14 +66,28 @@ class Page:
 
     page: Any
     console: list[tuple[str, str]] = field(default_factory=list)
+    _cdp: Any = None
 
     def errors(self) -> list[str]:
         """Console errors and uncaught exceptions."""
         return [text for kind, text in self.console if kind in ("error", "pageerror")]
 
-    def screenshot(self, path: str | Path | None = None) -> np.ndarray:
-        """A screenshot as an (h, w, 3) uint8 array (also saved to ``path`` when given)."""
-        png = self.page.screenshot(path=str(path) if path else None)
+    def screenshot(self, path: str | Path | None = None, full_page: bool = False) -> np.ndarray:
+        """A screenshot as an (h, w, 3) uint8 array (also saved to ``path`` when given).
+
+        The viewport is captured through the DevTools protocol (``Page.captureScreenshot``): it
+        takes what is on screen now, where Playwright's own screenshot waits for the page to be
+        "stable", which a WebGL app that keeps drawing is not (20-30 s on SwiftShader here).
+        ``full_page`` (a long report) goes through Playwright.
+        """
+        if full_page:
+            png = self.page.screenshot(full_page=True)
+        else:
+            if self._cdp is None:
+                self._cdp = self.page.context.new_cdp_session(self.page)
+            png = base64.b64decode(self._cdp.send("Page.captureScreenshot", {"format": "png"})["data"])
+        if path is not None:
+            Path(path).write_bytes(png)
         return png_pixels(png)
 
 

@@ -4,8 +4,9 @@
 #
 # Your tests use the `sitl` pytest fixture (installed with quadsitl; see sitl/pytest_plugin.py and
 # examples/ci/test_hover_payload.py). The JUnit XML (pytest's --junitxml) and each test's simulator
-# files (--sitl-log-dir: stdout, stderr, scenario, CSV log, summary.json) are uploaded as artifacts,
-# also when the tests fail.
+# files (--sitl-log-dir: stdout, stderr, scenario, CSV log, summary.json and report.html, the HTML
+# flight report: verdicts, plots, events; it opens offline) are uploaded as artifacts, also when the
+# tests fail.
 name: sitl
 
 on:
@@ -55,7 +56,9 @@ jobs:
       # An endurance gate with its own JUnit report, once your quadsitl has `sitl endurance`:
       # - name: Endurance gate
       #   if: ${{ !cancelled() }}
-      #   run: sitl endurance --junit reports/endurance.xml --require-flight-time 12 --require-landing-soc 15
+      #   run: >-
+      #     sitl endurance --junit reports/endurance.xml --report reports/endurance.html
+      #     --require-flight-time 12 --require-landing-soc 15
 
       - name: Upload the JUnit report and the simulator logs
         if: always()
@@ -64,6 +67,7 @@ jobs:
           name: sitl-reports
           path: |
             reports/*.xml
+            reports/*.html
             reports/sitl/
           if-no-files-found: warn
           retention-days: 14

@@ -134,7 +134,9 @@ def write_run_report(
     return path
 
 
-def command_line(argv: Sequence[str] | None = None) -> str:
+def command_line(args: argparse.Namespace) -> str:
     """The command as typed, for the report's header (``sitl run hover --duration 5``)."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    return " ".join(["sitl", *args])
+    import shlex
+
+    argv = getattr(args, "argv", None)
+    return shlex.join(["sitl", *(sys.argv[1:] if argv is None else argv)])

@@ -43,7 +43,7 @@ def cmd_endurance(args: argparse.Namespace) -> int:
             write_endurance_json(result, args.json)
         reqs = requirements(result, **requirement_limits(args))
         summary = {**result.to_dict(), "airframe": scenario.meta.airframe}
-        write_run_report(args.report, summary, report_log.path, command_line(), reqs, result.events)
+        write_run_report(args.report, summary, report_log.path, command_line(args), reqs, result.events)
     finally:
         report_log.cleanup()
     return report_requirements(args, "endurance", scenario, reqs, result.wall_s)

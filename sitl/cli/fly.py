@@ -98,7 +98,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     reqs = standard_requirements(result.summary, **requirement_limits(args))
     reqs = annotate_unmet(reqs, str(result.summary.get("flight_end", "")))
     try:
-        write_run_report(args.report, doc, report_log.path, command_line(), reqs, events)
+        write_run_report(args.report, doc, report_log.path, command_line(args), reqs, events)
     finally:
         report_log.cleanup()
     if result.interrupted:

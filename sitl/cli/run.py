@@ -208,7 +208,7 @@ def _run_headless(
         result.log_path = None  # the report's temporary log is no output of the run
     print(format_summary(scenario, result))
     print_tap_lines(taps)
-    write_run_report(getattr(args, "report", None), doc, report_log.path, command_line())
+    write_run_report(getattr(args, "report", None), doc, report_log.path, command_line(args))
     linger(web, result.interrupted)
     return EXIT_INTERRUPTED if result.interrupted else 0
 

@@ -49,13 +49,10 @@ def nice_ticks(lo: float, hi: float, target: int = 6) -> list[float]:
     raw = (hi - lo) / max(1, target)
     mag = 10.0 ** math.floor(math.log10(raw))
     step = next(m * mag for m in (1.0, 2.0, 5.0, 10.0) if m * mag >= raw)
-    first = math.ceil(lo / step - 1e-9) * step
-    ticks = []
-    v = first
-    while v <= hi + 1e-9 * step:
-        ticks.append(0.0 if abs(v) < 1e-12 * step else v)
-        v += step
-    return ticks
+    digits = max(0, -math.floor(math.log10(step))) + 1
+    k0, k1 = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
+    # k * step, rounded: no 12.399999999 from adding steps up
+    return [round(k * step, digits) + 0.0 for k in range(k0, k1 + 1)]
 
 
 def _fmt_tick(v: float, ticks: Sequence[float]) -> str:
