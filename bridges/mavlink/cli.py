@@ -23,6 +23,7 @@ def add_run_arguments(run: argparse.ArgumentParser) -> None:
                    help="link URL (repeatable): udpout://host:port, udpin://host:port, tcpin://host:port "
                         "(default udpout://127.0.0.1:14540 and :14550)")  # fmt: skip
     g.add_argument("--mission", metavar="FILE", help="fly this QGC .plan / QGC WPL 110 mission on its own")
+    _add_key_argument(g)
     if "--instance" not in run._option_string_actions:  # the PX4 backend may already define it (same meaning)
         g.add_argument("--instance", type=int, default=0, metavar="N", help="vehicle N: ports +N, sysid 1+N")
     g.add_argument("--vehicles", type=int, default=1, metavar="N",
@@ -33,6 +34,21 @@ def add_run_arguments(run: argparse.ArgumentParser) -> None:
 def add_fly_arguments(fly: argparse.ArgumentParser) -> None:
     """Add the MAVLink options of ``sitl fly`` (serve the headless flight on extra links too)."""
     fly.add_argument("--mavlink", action="append", metavar="URL", default=None, help="also serve on URL")
+    _add_key_argument(fly)
+
+
+def _add_key_argument(g: Any) -> None:
+    g.add_argument("--mavlink-key", metavar="FILE",
+                   help="MAVLink 2 signing: sign every frame, refuse unsigned ones; FILE holds 64 hex digits "
+                        "or a passphrase (SHA-256, as MAVProxy); default $QUADSITL_MAVLINK_KEY")  # fmt: skip
+
+
+def signing_key(args: argparse.Namespace) -> bytes | None:
+    """The signing key of ``--mavlink-key`` / ``$QUADSITL_MAVLINK_KEY`` (None: signing off).
+    Raises :class:`bridges.mavlink.signing.SigningKeyError` (one line) for an unusable one."""
+    from bridges.mavlink.signing import load_key
+
+    return load_key(getattr(args, "mavlink_key", None))
 
 
 def vehicle_urls(args: argparse.Namespace, vehicle: int = 0) -> list[str]:

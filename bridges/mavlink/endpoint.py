@@ -376,22 +376,19 @@ class MavlinkEndpoint:
                 p.parser = self._new_parser()  # a TCP stream resynchronises on the next frame
             return
         parser = p.parser
-        rejected0 = parser.signing.reject_count + parser.signing.badsig_count
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception:  # noqa: BLE001  (anything a hostile byte stream provokes: count, drop)
             self.stats.rx_bad_frames += 1
             p.parser = self._new_parser()
             return
-        refused = parser.signing.reject_count + parser.signing.badsig_count - rejected0
-        if refused:
-            self.stats.rx_unsigned_refused += refused
         tlog = self.tlog
         for m in msgs:
             if m.get_type() in ("BAD_DATA", "UNKNOWN"):
-                if refused and "signature" in str(getattr(m, "reason", "")):
-                    continue  # counted as refused, not as garbage
-                self.stats.rx_bad_frames += 1
+                if self.signing_key is not None and "signature" in str(getattr(m, "reason", "")):
+                    self.stats.rx_unsigned_refused += 1  # unsigned (MAVLink 1 too) or another key
+                else:
+                    self.stats.rx_bad_frames += 1
                 continue
             if tlog is not None:
                 tlog.write(m.get_msgbuf())  # the frame as received (signature included)

@@ -1,8 +1,10 @@
 """MAVLink transports in the MAVSDK URL style: ``udpout://host:port``, ``udpin://host:port``, ``tcpin://host:port``.
 
-- ``udpout``: the vehicle binds an ephemeral local port (on 127.0.0.1 unless the remote is not a
-  loopback address) and *sends first* to ``host:port``, the way PX4 SITL sends to MAVSDK (14540)
-  and QGroundControl (14550); it also answers anyone else who writes to that local port.
+- ``udpout``: the vehicle binds an ephemeral local port and *sends first* to ``host:port``, the
+  way PX4 SITL sends to MAVSDK (14540) and QGroundControl (14550). A loopback remote: bound on
+  127.0.0.1, and it also answers any other local program that writes to that port. A remote host:
+  bound on the one local address that routes to it (never 0.0.0.0), and only datagrams from that
+  host:port are read; anything else is dropped and counted in :attr:`UdpLink.rejected`.
 - ``udpin``: the vehicle binds ``host:port`` and answers every peer at the address its datagrams
   came from (peers are forgotten after :data:`PEER_TIMEOUT_S` of silence).
 - ``tcpin``: the vehicle listens on ``host:port``; every accepted connection is a peer.
@@ -22,6 +24,7 @@ import time
 from dataclasses import dataclass
 
 PEER_TIMEOUT_S = 10.0  # [s] of wall time after which a silent udpin/udpout peer is dropped
+MAX_UDP_PEERS = 64  # peers sent the broadcasts at once (a flood from many ports must not grow it)
 DEFAULT_URLS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 SCHEMES = ("udpout", "udpin", "tcpin")
 _RECV_SIZE = 65535
@@ -69,11 +72,24 @@ def parse_url(url: str) -> LinkUrl:
     return LinkUrl(scheme, host or "127.0.0.1", port)
 
 
-def _local_bind_host(remote: str) -> str:
+def _is_loopback(host: str) -> bool:
     try:
-        return "127.0.0.1" if ipaddress.ip_address(socket.gethostbyname(remote)).is_loopback else "0.0.0.0"
+        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
     except (OSError, ValueError):
-        return "0.0.0.0"
+        return False
+
+
+def _local_bind_host(remote: str, port: int) -> str:
+    """The local address a udpout link binds: 127.0.0.1 for a loopback remote, else the address of
+    the interface that routes to the remote (the kernel's choice for a connected UDP socket)."""
+    if _is_loopback(remote):
+        return "127.0.0.1"
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.connect((socket.gethostbyname(remote), port))  # no packet is sent
+            return probe.getsockname()[0]
+        except OSError as exc:
+            raise LinkUrlError(f"link udpout://{remote}:{port}: no route to the remote ({exc})") from exc
 
 
 class Link:
@@ -110,6 +126,8 @@ class UdpLink(Link):
         self.sock: socket.socket | None = None
         self._peers: dict[Peer, float] = {}
         self._fixed: Peer | None = None
+        self._only_fixed = False  # a remote udpout reads its own peer only
+        self.rejected = 0  # datagrams dropped from anyone but a remote udpout's peer
         self.local_address: tuple[str, int] | None = None
 
     def open(self) -> None:
@@ -117,8 +135,9 @@ class UdpLink(Link):
         with contextlib.suppress(OSError):
             s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
         if self.url.scheme == "udpout":
-            s.bind((_local_bind_host(self.url.host), 0))
+            s.bind((_local_bind_host(self.url.host, self.url.port), 0))
             self._fixed = (socket.gethostbyname(self.url.host), self.url.port)
+            self._only_fixed = not _is_loopback(self.url.host)
         else:
             s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             s.bind((self.url.host, self.url.port))
@@ -145,8 +164,12 @@ class UdpLink(Link):
                 break
             except OSError:  # e.g. ECONNREFUSED reported for an earlier datagram
                 continue
+            if self._only_fixed and addr != self._fixed:
+                self.rejected += 1
+                continue
             with self._lock:
-                self._peers[addr] = now
+                if addr in self._peers or len(self._peers) < MAX_UDP_PEERS:
+                    self._peers[addr] = now
             out.append((addr, data))
         return out
 

@@ -52,8 +52,9 @@ def register(sub: Any) -> None:
 def cmd_fly(args: argparse.Namespace) -> int:
     """``sitl fly FILE``: the mission flown headless, as fast as possible, then the flight summary."""
     from bridges.mavlink.backend import MavlinkAutopilotBackend, autopilot_for
-    from bridges.mavlink.cli import mission_items
+    from bridges.mavlink.cli import mission_items, signing_key
     from bridges.mavlink.mission_files import MissionFileError
+    from bridges.mavlink.signing import SigningKeyError
     from sitl.cli.run import close_tlog, served_scenario
     from sitl.served import fly
     from sitl.simulation import Simulation
@@ -61,7 +62,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
     scenario = served_scenario(args, args.duration or FLY_DURATION_S)
     try:
         items = mission_items(args.file, scenario)  # checked against the scenario's MIS_DIST_1WP
-    except MissionFileError as exc:
+        key = signing_key(args)
+    except (MissionFileError, SigningKeyError) as exc:
         print(f"sitl: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if not items:
@@ -74,6 +76,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
         ap, urls=urls or [], mission_items=items, auto_start=True, serve=bool(urls) or bool(args.tlog)
     )
     backend.sim = sim
+    if key is not None:
+        backend.endpoint.set_signing_key(key)
     tlog = None
     if args.tlog:
         from bridges.logs.tlog import TlogWriter

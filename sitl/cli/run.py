@@ -262,8 +262,9 @@ def served_scenario(args: argparse.Namespace, duration_s: float) -> Any:
 def serve(args: argparse.Namespace) -> int:
     """``sitl run`` with MAVLink: real time (or ``--speedup N``), live status, until Ctrl-C."""
     from bridges.mavlink.backend import MavlinkAutopilotBackend, autopilot_for, scale_link_timeouts
-    from bridges.mavlink.cli import mission_items, vehicle_urls
+    from bridges.mavlink.cli import mission_items, signing_key, vehicle_urls
     from bridges.mavlink.mission_files import MissionFileError
+    from bridges.mavlink.signing import SigningKeyError
     from sitl.served import SERVE_DURATION_S, fly_vehicles, vehicle_log_path, vehicle_scenario
     from sitl.simulation import Simulation
 
@@ -275,7 +276,8 @@ def serve(args: argparse.Namespace) -> int:
     speed = args.speedup if getattr(args, "speedup", None) else 1.0
     try:
         items = mission_items(args.mission, base)
-    except MissionFileError as exc:
+        key = signing_key(args)
+    except (MissionFileError, SigningKeyError) as exc:
         print(f"sitl: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     n = args.instance or 0
@@ -299,6 +301,8 @@ def serve(args: argparse.Namespace) -> int:
         )
         backend.sim = sim
         backend.endpoint.tlog = tlog
+        if key is not None:
+            backend.endpoint.set_signing_key(key)
         scenarios.append(scenario)
         backends.append(backend)
         print(f"sitl: vehicle sysid {1 + n + i} on {', '.join(backend.endpoint.urls)} at {speed:g}x real "
