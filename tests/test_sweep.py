@@ -181,8 +181,9 @@ def test_sweep_runs_records_failures_and_resumes(tmp_path):
 
 def test_cli_sweep_writes_table_and_figures(tmp_path):
     p = _write(tmp_path, '[vary]\n"payload.mass_kg" = [0.0, 0.4]\n[requirements]\nflight_time_min = 10\n')
+    report = tmp_path / "sweep.html"
     proc = subprocess.run(
-        [sys.executable, "-m", "sitl", "sweep", str(p), "--workers", "1", "--quiet"],
+        [sys.executable, "-m", "sitl", "sweep", str(p), "--workers", "1", "--quiet", "--report", str(report)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -191,6 +192,10 @@ def test_cli_sweep_writes_table_and_figures(tmp_path):
     assert "0 pass, 2 fail a requirement, 0 raised" in proc.stdout
     for name in ("results.parquet", "endurance.png", "pass_fail.png"):
         assert (tmp_path / "out" / name).stat().st_size > 0
+    page = report.read_text(encoding="utf-8")  # the HTML report: every case red, with the reason
+    assert 'data-verdict="fail">FAIL: 2 of 2 cases (2 failed a requirement, 0 raised)' in page
+    assert page.count('data-verdict="fail"><td') == 2 and "flight time" in page
+    assert page.count('src="data:image/png;base64,') == 2  # the two figures, inlined
     rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
     assert [r["req.flight_time"] for r in rows] == [False, False]
     assert all("flight time" in r["unmet"] for r in rows)

@@ -12,6 +12,7 @@ import argparse
 import sys
 from typing import Any
 
+from sitl.cli.browser import add_report_argument, command_line
 from sitl.cli.common import EXIT_BAD_INPUT
 
 EXIT_CASE_FAILED = 1
@@ -40,6 +41,7 @@ def register(sub: Any) -> None:
     sw.add_argument("--list", action="store_true", help="print the cases and exit (nothing runs)")
     sw.add_argument("--no-plots", action="store_true", help="no figures")
     sw.add_argument("--quiet", action="store_true", help="no progress line")
+    add_report_argument(sw)
     g = sw.add_argument_group("requirements (override the file's [requirements], as sitl endurance)")
     g.add_argument("--require-flight-time", type=float, metavar="MIN", help="flight time at least MIN [min]")
     g.add_argument("--require-landing-soc", type=float, metavar="PCT", help="landing state of charge [%%]")
@@ -115,11 +117,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     )
     print(f"results       {n_pass} pass, {n_ok - n_pass} fail a requirement, {len(rows) - n_ok} raised")
     print(f"table         {result.table_path} ({len(rows)} rows)")
+    figures: list[Any] = []
     if not args.no_plots and rows:
         from sitl.sweep.plots import plot_sweep
 
-        for path in plot_sweep(spec, rows):
+        figures = plot_sweep(spec, rows)
+        for path in figures:
             print(f"figure        {path}")
+    if getattr(args, "report", None):
+        from sitl.report.sweep import write_sweep_report
+
+        report = write_sweep_report(
+            args.report, name=spec.name, rows=rows, fields=spec.fields, requirements=spec.requirements,
+            figures=figures, x_field=spec.plot_x, command=command_line(args),
+        )  # fmt: skip
+        print(f"report        {report}")
     for r in rows:
         if r.get("status") != "ok":
             print(f"case {r['case_index']} ({r['case_id']}) raised: {r.get('error')}", file=sys.stderr)

@@ -361,3 +361,25 @@ def lane_plot(
             f"<title>{m.x:.2f} s: {escape(m.text)}</title></line>"
         )
     return _svg(width, height, body, title, kind)
+
+
+def scatter_plot(
+    points: Sequence[tuple[float, float, str, str]],
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    kind: str,
+    width: int = WIDTH,
+    height: int = 300,
+) -> str:
+    """Dots ``(x, y, colour, tooltip)`` (e.g. one per case of a sweep)."""
+    xs = np.array([p[0] for p in points], float)
+    ys = np.array([p[1] for p in points], float)
+    fr = _Frame(_range([xs], 0.06), _range([ys], 0.1), width, height)
+    body = fr.axes(xlabel, ylabel)
+    for x, y, color, tip in points:
+        body.append(
+            f'<circle cx="{float(fr.px(x)):.1f}" cy="{float(fr.py(y)):.1f}" r="4" fill="{color}" '
+            f'fill-opacity="0.8"><title>{escape(tip)}</title></circle>'
+        )
+    return _svg(width, height, body, title, kind)
