@@ -141,8 +141,18 @@ def test_px4_flies_a_mavsdk_mission_with_rtl_on_this_physics():
             points = [(2.7e-4, 0.0), (2.7e-4, 4.0e-4), (0.0, 4.0e-4)]  # ~30 m legs
             mission.set_return_to_launch_after_mission(True)
             mission.upload_mission(MissionPlan([wp(*p) for p in points]))
-            mission.start_mission()
-            until(telemetry.flight_mode, lambda m: m == FlightMode.MISSION, 20, "flight mode MISSION")
+            # PX4 checks an uploaded mission (feasibility, then its mission_result) before Mission mode
+            # can run: right after the upload it may answer "Switching to Mission is currently not
+            # available", so ask again, as a ground station's user would
+            for attempt in range(1, 11):
+                mission.start_mission()
+                try:
+                    until(telemetry.flight_mode, lambda m: m == FlightMode.MISSION, 2, "flight mode MISSION")
+                    break
+                except AssertionError:
+                    if attempt == 10:
+                        raise
+            out["mission_start_attempts"] = attempt
             closest = [math.inf] * len(points)
 
             def track(_value) -> None:
