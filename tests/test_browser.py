@@ -176,3 +176,32 @@ def test_live_view_in_chromium_survives_a_closed_browser(tmp_path):
     from bridges.web.server import port_is_free
 
     assert port_is_free("127.0.0.1", port) and port_is_free("127.0.0.1", port + 1)
+
+
+def test_live_view_of_a_px4_flight(tmp_path):
+    """``--autopilot px4 --web``: a PX4 stand-in (pymavlink, bridges/px4/standin.py) flies the vehicle
+    up on full-ish throttle for 3 s; the viewer draws the flight."""
+    from bridges.px4.standin import MODE_ARMED, Px4StandIn
+
+    inst = 40 + random.randrange(150)
+    port = _free_port_pair()
+    err = tmp_path / "stderr.txt"
+    cmd = [sys.executable, "-m", "sitl", "run", "--autopilot", "px4", "--instance", str(inst),
+           "--duration", "3", "--no-px4-battery", "--quiet", "--web", str(port)]  # fmt: skip
+    with err.open("wb") as ef:
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=ef, start_new_session=True)
+    try:
+        url = _wait_line(err, r"http://127\.0\.0\.1:\d+/\?url=\S+", proc, 120)
+        si = Px4StandIn("127.0.0.1", 4560 + inst, controls=lambda _t: ([0.75] * 4 + [0.0] * 12, MODE_ARMED))
+        si.run()  # until the simulator closes the link at the end of the run
+        _wait_line(err, "serving the finished flight", proc, 60)
+        with chromium(1200, 700) as browser:
+            page = browser.open(url)
+            _wait_drawn(page, 120)
+            assert page.errors() == []
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
