@@ -137,17 +137,11 @@ def _edges(graph: Mapping[str, Iterable[str]], members: list[str], package_of=la
     )
 
 
-# Known cycles, each to be removed by its module's owner (the test fails on any other cycle, and
-# when a known one is gone, so that the entry is deleted with it).
-KNOWN_MODULE_CYCLES: set[tuple[str, ...]] = set()
-
-
 def test_no_import_cycle_between_modules():
     graph = module_graph(project_modules())
     assert len(graph) > 50  # the checker read the project
-    found = {tuple(c) for c in cycles(graph)}
-    assert found - KNOWN_MODULE_CYCLES == set(), [_edges(graph, list(c)) for c in found - KNOWN_MODULE_CYCLES]
-    assert KNOWN_MODULE_CYCLES - found == set(), "a known cycle is gone: delete its entry"
+    found = cycles(graph)
+    assert found == [], [_edges(graph, c) for c in found]
 
 
 def test_no_import_cycle_between_packages():
