@@ -85,7 +85,7 @@ DEFAULT_RATE_HZ = 50.0
 FILE_FLUSH_S = 5.0  # [s] of sim time per flush at most (buffer size): what a SIGKILL can lose
 FILE_WALL_FLUSH_S = 1.0  # [s] of wall time between flushes to a file (a slow run loses <= 1 s)
 LIVE_FLUSH_S = 0.25  # [s] of wall time between flushes to a live viewer
-EYE_POSITION_NED_M = (-9.0, -6.0, -7.0)  # [m] the 3D view's camera: behind-left of home and above
+EYE_POSITION_NED_M = (-3.5, -2.5, -7.0)  # [m] the 3D view's camera: behind-left of home and above
 # battery state-of-charge thresholds [-] reported as events on the way down
 SOC_THRESHOLDS = (0.5, 0.3, 0.15, 0.05)
 
@@ -490,7 +490,7 @@ class RerunRecorder:
                         # guess looked up from under the ground, where the slab hides the vehicle
                         eye_controls=rrb.EyeControls3D(
                             position=EYE_POSITION_NED_M,
-                            look_target=(0.0, 0.0, -2.0),
+                            look_target=(0.0, 0.0, -5.0),
                             eye_up=(0.0, 0.0, -1.0),
                             tracking_entity="world/vehicle",
                         ),
