@@ -94,8 +94,10 @@ def test_flight(sitl):
     assert 0.99 < r.final_soc <= 1.0
     assert r.min_bus_voltage_v > 10.0 and r.energy_battery_j > 0.0
     assert r.impact_speed_m_s is None
+    assert r.report_path == sitl.log_dir / "report.html" and r.report_path.is_file()
     r.assert_requirements(landing_soc_pct=50.0, min_voltage_v=10.0)
-    FACTS.write_text(json.dumps({"cmd": sitl.cmd, "log_dir": str(sitl.log_dir), "pid": sitl.pid}))
+    FACTS.write_text(json.dumps({"cmd": sitl.cmd, "log_dir": str(sitl.log_dir), "pid": sitl.pid,
+                                 "report": str(r.report_path)}))  # fmt: skip
 
 
 @pytest.mark.sitl(duration=0.2, serve=False)
@@ -127,6 +129,11 @@ def test_fixture_flies_and_reads_the_summary(pytester: pytest.Pytester) -> None:
     summary = json.loads((log_dir / "summary.json").read_text())
     assert summary["sim_time_s"] == 0.5 and summary["interrupted"] is False
     assert not _alive(facts["pid"])
+    # the HTML report, rewritten by assert_requirements with the limits the test asked for
+    page = Path(facts["report"]).read_text(encoding="utf-8")
+    assert 'data-verdict="pass"' in page and "PASS: all 3 requirements met" in page
+    assert '<tr data-requirement="landing_soc" data-met="true">' in page and "&gt;= 50.0 %" in page
+    assert 'data-plot="battery_voltage"' in page  # drawn from the fixture's log.csv
 
 
 _FAILING = """
