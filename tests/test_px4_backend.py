@@ -470,3 +470,35 @@ def test_actuator_time_not_echoing_sensor_time_falls_back_to_message_order():
     si.join()
     assert len(si.log.sensors) == 125 and si.log.answers == 125
     assert rig.backend._count_mode and any("lockstep by message order" in ln for ln in rig.lines)
+
+
+@pytest.mark.parametrize("speed", [None, 4.0])
+def test_cli_paces_at_real_time_by_default_and_prints_the_px4_speed_factor(speed):
+    """Unpaced lockstep runs far ahead of PX4's wall-clock link timeouts: `sitl run --autopilot px4`
+    runs at real time by default (as Gazebo), and `--speed-factor F` at F x with the matching
+    PX4_SIM_SPEED_FACTOR=F in the start line. Only upper bounds on the rate (a loaded machine is
+    slower, never faster)."""
+    import re
+    import subprocess
+    import sys
+
+    inst = 40 + random.randrange(150)
+    cmd = [sys.executable, "-m", "sitl", "run", "--autopilot", "px4", "--instance", str(inst)]
+    cmd += ["--duration", "1.0", "--no-px4-battery", "--quiet"]
+    if speed is not None:
+        cmd += ["--speed-factor", f"{speed:g}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        si = Px4StandIn("127.0.0.1", 4560 + inst, controls=armed([0.2] * 4))
+        si.run()
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert len(si.log.sensors) == 250
+    rtf = float(re.search(r"real-time factor\s+([0-9.]+)x", out).group(1))
+    assert rtf <= (speed or 1.0) * 1.1, out
+    if speed is None:
+        assert "lockstep at 1x real time" in err and "PX4_SIM_SPEED_FACTOR" not in err
+    else:
+        assert f"PX4_SIM_SPEED_FACTOR={speed:g} bin/px4 -i {inst}" in err
