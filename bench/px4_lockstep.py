@@ -255,10 +255,14 @@ def main(argv: list[str] | None = None) -> int:
     med = statistics.median(rates)
     print("answered in-thread (the PX4 side answers inside the bridge's send: no process switch):")
     print("  round trips/s per run: " + ", ".join(f"{r:,.0f}" for r in rates))
+    cpu = statistics.median(r["cpu_us"] for r in runs)
     print(
-        f"  best {max(rates):,.0f} /s, median {med:,.0f} /s ({1e6 / med:.0f} us each; CPU "
-        f"{statistics.median(r['cpu_us'] for r in runs):.0f} us each)  (target >= 10,000 /s: median "
-        f"{'met' if med >= 10000 else 'NOT met'})"
+        f"  best {max(rates):,.0f} /s, median {med:,.0f} /s ({1e6 / med:.0f} us each)  (target >= 10,000 /s: "
+        f"median {'met' if med >= 10000 else 'NOT met'})"
+    )
+    print(
+        f"  CPU of this process per round trip {cpu:.0f} us (median): on a core of its own the bridge "
+        f"would answer {1e6 / cpu:,.0f} /s (target {'met' if 1e6 / cpu >= 10000 else 'NOT met'})"
     )
     print("bridge work per round trip (in-process, best of 3 x 20,000):")
     total = 0.0
