@@ -56,15 +56,14 @@ def add_px4_arguments(run: argparse.ArgumentParser) -> None:
     g.add_argument("--px4-sysid", type=int, metavar="ID", help="PX4's MAV_SYS_ID (default 1+N)")
 
 
-def backend_from_args(args: argparse.Namespace, scenario: Any, vehicle: int = 0) -> Any:
+def backend_from_args(args: argparse.Namespace, scenario: Any) -> Any:
     """The :class:`~bridges.px4.Px4Backend` the options describe.
 
     Lockstep pacing: ``--speed-factor``, else ``--realtime`` / ``--speedup N``, else the scenario's
     [clock] when it is paced, else real time (PX4's link timeouts run in wall time, so an unpaced
     lockstep makes its links flap). The runner's own pacer must then be off (the backend paces,
-    free-run included). ``vehicle`` (0-based, of ``--vehicles N``) adds to the instance: vehicle i
-    serves ``bin/px4 -i instance+i`` (TCP 4560+instance+i, its own payload link and sysid), as PX4's
-    multi-vehicle SITL numbers them; ``--px4-sysid`` is then the first vehicle's.
+    free-run included). With ``--vehicles N`` the run composes one backend per vehicle with
+    ``instance`` + i (``bin/px4 -i instance+i``: TCP 4560+instance+i, its own payload link, sysid).
     """
     from bridges.px4.backend import Px4Backend, Px4Config
     from sitl.clock import speed_factor
@@ -80,11 +79,11 @@ def backend_from_args(args: argparse.Namespace, scenario: Any, vehicle: int = 0)
         speed = 1.0
     return Px4Backend(
         Px4Config(
-            instance=(args.instance or 0) + vehicle,
+            instance=args.instance or 0,
             host=args.px4_host,
             sensor_rate_hz=args.px4_sensor_rate,
             speed_factor=speed,
             battery=args.px4_battery,
-            px4_sysid=None if args.px4_sysid is None else args.px4_sysid + vehicle,
+            px4_sysid=args.px4_sysid,
         )
     )
