@@ -74,7 +74,7 @@ def _exchange(link: Px4PayloadLink, px4: FakePx4, t0_us: int, rounds: int) -> No
         px4.serve()
 
 
-def test_stock_px4_gets_the_battery_parameters_and_its_battery_simulator_stopped():
+def test_stock_px4_gets_the_battery_parameters_and_a_restart_warning():
     px4 = FakePx4({"COM_FLTT_LOW_ACT": 3, "SIM_BAT_ENABLE": 1})  # stock PX4 v1.16 SITL values
     lines: list[str] = []
     link = Px4PayloadLink(1, 180, 0, px4.port, log=lines.append)
@@ -86,9 +86,10 @@ def test_stock_px4_gets_the_battery_parameters_and_its_battery_simulator_stopped
         link.close()
         px4.close()
     assert px4.params == {"COM_FLTT_LOW_ACT": 1, "SIM_BAT_ENABLE": 0}
-    assert px4.shell == ["battery_simulator stop\n"]
+    assert px4.shell == []  # the running battery simulator is left alone (see payload_link)
+    assert link.stats.battery_simulator_running
     assert any("COM_FLTT_LOW_ACT 3 -> 1" in ln for ln in lines)
-    assert any("PX4_PARAM_SIM_BAT_ENABLE=0" in ln for ln in lines)
+    assert any("restart PX4" in ln and "PX4_PARAM_SIM_BAT_ENABLE=0" in ln for ln in lines)
     assert any("parameters for the MAVLink battery are in place" in ln for ln in lines)
     sets = [m for m in px4.received if m.get_type() == "PARAM_SET"]
     assert len(sets) == 2 and all(m.target_system == 1 and m.target_component == 1 for m in sets)
@@ -106,7 +107,7 @@ def test_px4_started_as_the_bridge_says_is_left_alone():
         link.close()
         px4.close()
     assert not [m for m in px4.received if m.get_type() in ("PARAM_SET", "SERIAL_CONTROL")]
-    assert link.stats.params_set == [] and not link.stats.battery_simulator_stopped
+    assert link.stats.params_set == [] and not link.stats.battery_simulator_running
 
 
 def test_nothing_is_asked_before_px4_speaks_and_other_systems_are_ignored():

@@ -19,12 +19,14 @@ in its log):
   delay for any action but Warn, so it holds 5 s at take-off); PX4 says "Failsafe activated" (a
   warning) once at take-off. The percentage failsafes (``BAT_LOW_THR``/``BAT_CRIT_THR``/
   ``BAT_EMERGEN_THR``, ``COM_LOW_BAT_ACT``) stay as they are and do the job.
-- ``SIM_BAT_ENABLE`` must be 0 when PX4 starts (its own 4-cell battery simulator publishes on the
-  same battery instance as the MAVLink input, so the two alternate). The start line the bridge
-  prints has ``PX4_PARAM_SIM_BAT_ENABLE=0`` (rcS sets ``PX4_PARAM_*`` environment variables as
-  parameters). If PX4 was started without it, the bridge sets the parameter to 0 (saved for the
-  next start) and stops the running ``battery_simulator`` through the MAVLink shell
-  (SERIAL_CONTROL), saying so.
+- ``SIM_BAT_ENABLE`` must be 0 when PX4 starts (its own 4-cell battery simulator publishes a second
+  battery, or on the same battery instance as the MAVLink input, so the two alternate). The start
+  line the bridge prints has ``PX4_PARAM_SIM_BAT_ENABLE=0`` (rcS sets ``PX4_PARAM_*`` environment
+  variables as parameters). If PX4 was started without it, the bridge sets the parameter to 0
+  (saved: it holds from PX4's next start on) and says to restart PX4. It does not stop the running
+  ``battery_simulator`` (``battery_simulator stop`` through the MAVLink shell works, but the uORB
+  battery instance it leaves behind is unadvertised: with real PX4 v1.16 the logger then recorded
+  no battery at all when the simulator had advertised first).
 
 The BATTERY_STATUS ``temperature`` is sent in degC: PX4 v1.16 copies the (cdegC) field into its
 degC ``battery_status.temperature`` without scaling and multiplies by 100 again when it streams it,
@@ -49,9 +51,6 @@ PX4_PAYLOAD_REMOTE_BASE_PORT = 14030  # ... and sends to 14030 + instance (we bi
 PX4_COMPID = 1  # MAV_COMP_ID_AUTOPILOT1
 MSG_ID_HEARTBEAT = 0
 MSG_ID_PARAM_VALUE = 22
-SERIAL_CONTROL_DEV_SHELL = 10
-SERIAL_CONTROL_FLAG_RESPOND = 2
-SERIAL_CONTROL_FLAG_EXCLUSIVE = 4
 PARAM_RETRY_US = 1_000_000  # [µs sim] ask again when PX4 has not confirmed a parameter
 PARAM_MAX_ASKS = 20  # then give up on that parameter (another PX4 version?) and say so
 MAX_DATAGRAMS_PER_POLL = 64
@@ -79,7 +78,7 @@ class PayloadLinkStats:
     battery_status_sent: int = 0
     datagrams_received: int = 0
     params_set: list[str] = field(default_factory=list)
-    battery_simulator_stopped: bool = False
+    battery_simulator_running: bool = False  # PX4 started with SIM_BAT_ENABLE 1 (restart needed)
 
 
 class Px4PayloadLink:
@@ -206,23 +205,11 @@ class Px4PayloadLink:
             self.sysid, PX4_COMPID, name.encode(), param_to_wire(value, ptype), ptype
         )
         self.send(self.pack(ps))
-        if name == "SIM_BAT_ENABLE" and not self.stats.battery_simulator_stopped:
-            self.stats.battery_simulator_stopped = True
+        if name == "SIM_BAT_ENABLE" and not self.stats.battery_simulator_running:
+            self.stats.battery_simulator_running = True
             self.log(
-                "px4: PX4 was started with its own battery simulator (SIM_BAT_ENABLE 1): stopping it "
-                "through the MAVLink shell; start PX4 with PX4_PARAM_SIM_BAT_ENABLE=0 to avoid this"
+                "px4: WARNING: PX4 was started with its own battery simulator (SIM_BAT_ENABLE 1): its "
+                "4-cell pack stands beside (or alternates with) this simulator's until PX4 restarts; "
+                "SIM_BAT_ENABLE is now 0 in PX4's parameters, so restart PX4 (or start it with "
+                "PX4_PARAM_SIM_BAT_ENABLE=0)"
             )
-            self._shell("battery_simulator stop\n")
-
-    def _shell(self, line: str) -> None:
-        """Run one line in PX4's MAVLink shell (SERIAL_CONTROL, device SHELL), then release it."""
-        data = line.encode()
-        msg = mavlink2.MAVLink_serial_control_message(
-            SERIAL_CONTROL_DEV_SHELL,
-            SERIAL_CONTROL_FLAG_RESPOND | SERIAL_CONTROL_FLAG_EXCLUSIVE,
-            0,
-            0,
-            len(data),
-            list(data.ljust(70, b"\0")),
-        )  # no target extension in this dialect: PX4 takes target 0 as "any" (handle_message_serial_control)
-        self.send(self.pack(msg))
