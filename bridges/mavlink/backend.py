@@ -115,13 +115,15 @@ class MavlinkAutopilotBackend:
 
 def scale_link_timeouts(autopilot: Any, speedup: float | None) -> None:
     """At a speed-up of N, client set-point streams (wall-clock rates) arrive N times sparser in sim time:
-    raise the offboard-loss timeout COM_OF_LOSS_T to N x its value (PX4 docs: raise COM_DL_LOSS_T)."""
+    raise the link-loss timeouts COM_OF_LOSS_T, COM_RC_LOSS_T, COM_DL_LOSS_T to N x their values."""
     if speedup is None or speedup <= 1.0:
         return
     params = autopilot.params
-    if "COM_OF_LOSS_T" in params:
-        d = params.definition("COM_OF_LOSS_T")
-        params.set("COM_OF_LOSS_T", min(d.hi, params.get("COM_OF_LOSS_T") * speedup))
+    for name in ("COM_OF_LOSS_T", "COM_RC_LOSS_T", "COM_DL_LOSS_T"):  # offboard, stick, GCS heartbeat
+        if name in params:
+            d = params.definition(name)
+            value = min(d.hi, params.get(name) * speedup)
+            params.set(name, round(value) if d.type == 6 else value)  # COM_DL_LOSS_T is INT32
 
 
 def ground_scenario(

@@ -252,8 +252,10 @@ HANDLERS: dict[str, Callable[[Any, Any, Any], None]] = {
     "SETUP_SIGNING": on_setup_signing,
 }
 
-# TIMESYNC, the log transfer, PROTOCOL_VERSION (issue 12): their own module, merged here
-from bridges.mavlink import protocol  # noqa: E402
+# TIMESYNC, the log transfer, PROTOCOL_VERSION, MANUAL_CONTROL, GCS heartbeats (issue 12): their own
+# modules, merged here
+from bridges.mavlink import manual, protocol  # noqa: E402
 
 HANDLERS.update(protocol.HANDLERS)
+HANDLERS.update(manual.HANDLERS)
 commands.COMMANDS.update(protocol.COMMANDS)

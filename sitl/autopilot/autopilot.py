@@ -61,6 +61,7 @@ from sitl.autopilot.config import AutopilotConfig
 from sitl.autopilot.estimator import GroundTruthEstimator, LocalProjection
 from sitl.autopilot.failsafe import Failsafe
 from sitl.autopilot.land_detector import LandDetector
+from sitl.autopilot.manual import ALTCTL, MANUAL_MODES, STABILIZED, ManualControl
 from sitl.autopilot.modes import HOLD, LAND, MISSION, OFFBOARD, READY, RTL, TAKEOFF, Mode
 from sitl.autopilot.navigator import Navigator
 from sitl.autopilot.offboard import Offboard
@@ -74,6 +75,8 @@ from sitl.autopilot.types import (
     MAV_LANDED_STATE_TAKEOFF,
     MAV_RESULT_DENIED,
     MAV_RESULT_TEMPORARILY_REJECTED,
+    MAV_SEVERITY_CRITICAL,
+    MAV_SEVERITY_EMERGENCY,
     MAV_STATE_ACTIVE,
     MAV_STATE_CRITICAL,
     MAV_STATE_EMERGENCY,
@@ -130,6 +133,7 @@ class Autopilot:
         self.failsafe = self.failsafe_monitor.flags  # AutopilotStatus.failsafe
         self.offboard = Offboard()
         self.navigator = Navigator(self.state)
+        self.manual = ManualControl(self.state)  # MANUAL_CONTROL sticks, RC / data-link loss (manual.py)
         self.commander = Commander(
             self.state,
             self.failsafe_monitor,
@@ -371,6 +375,8 @@ class Autopilot:
         if mode == OFFBOARD:
             self.failsafe["offboard_loss"] = False
         self.navigator.enter(mode)
+        if mode in MANUAL_MODES:
+            self.manual.enter(mode)
 
     def _outer_step(self, time_us: int) -> None:
         s = self.state
@@ -388,6 +394,13 @@ class Autopilot:
             self._fly = False
             self._thrust = 0.0
             return
+        link_loss = self.manual.check_links(flying=not s.landed)
+        if link_loss is not None:
+            self._link_failsafe(*link_loss)
+            if not s.armed:
+                self._fly = False
+                self._thrust = 0.0
+                return
         g, p, sp = self._g, self.params, s.sp
         g[C.G_VEL_XY_MAX] = p["MPC_XY_VEL_MAX"]
         g[C.G_VEL_UP_MAX] = p["MPC_Z_VEL_MAX_UP"]
@@ -398,6 +411,8 @@ class Autopilot:
         mode = s.mode
         if mode == OFFBOARD:
             fly = self._offboard_step(time_us) or fly
+        elif mode in MANUAL_MODES:
+            fly = self.manual.step(mode, pos, self._outer_dt) or fly
         else:
             fly = self.navigator.step(time_us, pos, vel) or fly
         if sp.climb_max is not None:
@@ -425,7 +440,35 @@ class Autopilot:
         self._thrust = C.position_control(
             pos, vel, sp.pos, sp.vel, sp.yaw, g, self._pst, self._outer_dt, self._q_sp
         )
+        if mode in (ALTCTL, STABILIZED):  # the sticks set the tilt (and in STABILIZED the thrust)
+            self._thrust = self.manual.attitude(mode, self._q_sp, self._thrust)
         self._spool_up(time_us)
+
+    def _link_failsafe(self, action: int, text: str) -> None:
+        """NAV_RCL_ACT / NAV_DLL_ACT in flight: hold, return, land, or terminate / disarm (motors off)."""
+        key = "rc_loss" if "manual" in text else "datalink_loss"
+        self.failsafe[key] = True
+        mode = self.manual.action_mode(action)
+        if mode is not None:
+            self.state.event(MAV_SEVERITY_CRITICAL, f"{text}, {MODE_NAMES[mode].lower()}")
+            self._enter_mode(mode)
+        elif action in (5, 6):  # PX4: flight termination / disarm both stop the motors
+            what = "flight termination" if action == 5 else "disarm"
+            self.state.event(MAV_SEVERITY_EMERGENCY, f"{text}, {what}")
+            self.commander.disarm("Disarmed (failsafe)")
+
+    # --- stick input and ground-station heartbeats (MANUAL_CONTROL, HEARTBEAT) --------------------
+    def manual_input(self, x: float, y: float, z: float, r: float) -> CommandResult:
+        """Sticks: x pitch forward, y roll right, r yaw right in -1..1; z throttle 0..1."""
+        vals = (x, y, z, r)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+            return CommandResult(MAV_RESULT_DENIED, "Manual control refused: non-finite stick value")
+        self.manual.input(x, y, z, r)
+        return ACCEPTED
+
+    def gcs_heartbeat(self) -> None:
+        """A ground station's HEARTBEAT arrived (the data-link loss failsafe watches them)."""
+        self.manual.gcs_heartbeat()
 
     def _offboard_step(self, time_us: int) -> bool:
         """OFFBOARD at 50 Hz: the streamed set-point, or HOLD when the stream is lost."""
@@ -476,7 +519,10 @@ class Autopilot:
         return ACCEPTED
 
     def set_mode(self, main_mode: int, sub_mode: int) -> CommandResult:
-        """Switch to a PX4 (main, sub) mode."""
+        """Switch to a PX4 (main, sub) mode (the stick modes need MANUAL_CONTROL input)."""
+        if (int(main_mode), 0) in MANUAL_MODES and not self.manual.alive():
+            name = MODE_NAMES[(int(main_mode), 0)]
+            return CommandResult(MAV_RESULT_DENIED, f"{name} denied: no manual control input")
         return self.commander.set_mode(main_mode, sub_mode)
 
     def takeoff(self, altitude_rel_m: float | None = None) -> CommandResult:

@@ -29,6 +29,8 @@ class Failsafe:
             "battery_critical": False,
             "battery_emergency": False,
             "offboard_loss": False,
+            "rc_loss": False,  # NAV_RCL_ACT taken (sitl/autopilot/manual.py)
+            "datalink_loss": False,  # NAV_DLL_ACT taken
         }
         self._battery_level_acted = WARNING_NONE
 

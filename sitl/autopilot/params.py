@@ -185,6 +185,11 @@ PARAMS: tuple[ParamDef, ...] = (
         "-",
         "stick input: 0 RC, 1 joystick (MANUAL_CONTROL), 2/3 both, 4 none (here all stick input is MAVLink)",
     ),
+    ParamDef("MPC_VEL_MANUAL", R, 10.0, 1.0, 20.0, "m/s", "POSCTL: horizontal speed at full stick"),
+    ParamDef("MPC_HOLD_DZ", R, 0.1, 0.0, 1.0, "-", "stick dead zone (centre: hold position / altitude)"),
+    ParamDef("MPC_MAN_Y_MAX", R, 150.0, 0.0, 400.0, "deg/s", "yaw rate at full yaw stick"),
+    ParamDef("MPC_MAN_TILT_MAX", R, 35.0, 0.0, 90.0, "deg", "ALTCTL / STABILIZED: tilt at full stick"),
+    ParamDef("MPC_MANTHR_MIN", R, 0.08, 0.0, 1.0, "norm", "STABILIZED: thrust at zero throttle stick"),
     ParamDef("SYS_FAILURE_EN", I, 0, 0, 1, "-", "enable MAV_CMD_INJECT_FAILURE (failure injection)"),
     ParamDef(
         "GF_ACTION",

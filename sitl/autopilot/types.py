@@ -35,7 +35,10 @@ MODE_NAMES: dict[tuple[int, int], str] = {
     (MAIN_AUTO, SUB_RTL): "RETURN",
     (MAIN_AUTO, SUB_LAND): "LAND",
     (MAIN_OFFBOARD, 0): "OFFBOARD",
-    (MAIN_POSCTL, SUB_ORBIT): "ORBIT",  # entered with DO_ORBIT only (set_mode refuses 3/x)
+    (MAIN_POSCTL, SUB_ORBIT): "ORBIT",  # entered with DO_ORBIT only (set_mode 3/x is POSCTL 3/0)
+    (MAIN_POSCTL, 0): "POSCTL",  # stick modes (sitl/autopilot/manual.py): need MANUAL_CONTROL
+    (MAIN_ALTCTL, 0): "ALTCTL",
+    (MAIN_STABILIZED, 0): "STABILIZED",
 }
 
 

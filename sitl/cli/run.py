@@ -308,6 +308,8 @@ def serve(args: argparse.Namespace) -> int:
         print(f"sitl: vehicle sysid {1 + n + i} on {', '.join(backend.endpoint.urls)} at {speed:g}x real "
               "time (Ctrl-C to stop)", file=sys.stderr)  # fmt: skip
     log_paths = [vehicle_log_path(getattr(args, "log", None), b.endpoint.sysid, count) for b in backends]
+    for b, path in zip(backends, log_paths, strict=True):  # LOG_REQUEST_LIST/DATA serve this run's logs
+        b.endpoint.log_files = [p for p in (path, getattr(args, "tlog", None)) if p]
     try:
         results = fly_vehicles(scenarios, backends, speed, bool(getattr(args, "quiet", False)),
                                stop_when_done=False, log_paths=log_paths)  # fmt: skip

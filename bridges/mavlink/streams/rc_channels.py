@@ -1,10 +1,9 @@
-"""RC_CHANNELS: the stick input as RC channels, once MANUAL_CONTROL has arrived (PX4 sends nothing
-without an RC input either).
+"""RC_CHANNELS: the stick input as RC channels while MANUAL_CONTROL arrives (none before or once lost).
 
-PX4 maps MANUAL_CONTROL to its RC input (src/modules/mavlink/mavlink_receiver.cpp
-``handle_message_manual_control``); the channels here follow PX4's default RC_MAP_* order
-(1 roll, 2 pitch, 3 throttle, 4 yaw) as PWM [us]: 1500 +- 500 for x/y/r in -1000..1000, 1000..2000
-for z in 0..1000.
+All stick input here is MAVLink (there is no RC receiver): PX4 sends RC_CHANNELS from a receiver's
+``input_rc`` only, so mirroring MANUAL_CONTROL here is a stated deviation that lets a ground station
+show the sticks. Channels follow PX4's default RC_MAP_* order (1 roll, 2 pitch, 3 throttle, 4 yaw)
+as PWM [us]: 1500 +- 500 for x/y/r in -1000..1000, 1000..2000 for z in 0..1000; RSSI 254.
 """
 
 from __future__ import annotations
@@ -30,9 +29,9 @@ def channels(x: float, y: float, z: float, r: float) -> list[int]:
 
 def build(t: Any) -> Any:
     m = t.manual_control
-    if m is None:
+    if m is None or getattr(getattr(t.ap, "manual", None), "rc_lost", False):
         return None
     ch = channels(m.x, m.y, m.z, m.r)
     return mavlink2.MAVLink_rc_channels_message(
-        t.time_us // 1000, 4, *ch, *([UNUSED] * 14), 255 if m.lost else 254
+        t.time_us // 1000, 4, *ch, *([UNUSED] * 14), 254
     )
