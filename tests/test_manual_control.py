@@ -101,6 +101,8 @@ async def _manual_flow(udp_port: int, grpc_port: int) -> dict:
 def test_mavsdk_manual_control_example_flow():
     udp_port, grpc_port = free_udp_port(), _free_tcp()
     with ServedVehicle([f"udpout://127.0.0.1:{udp_port}"], speedup=4) as v:
+        # a loaded CI machine can pause the 20 Hz stick sender: allow 3 s of wall time (x4) before RC loss
+        v.autopilot.params.set("COM_RC_LOSS_T", 12.0)
         out = asyncio.run(_manual_flow(udp_port, grpc_port))
     assert v.error is None
     assert out["refused"] == "INPUT_NOT_SET"  # MAVSDK's own check (the vehicle's: the RC-loss test)
