@@ -218,3 +218,13 @@ def test_cli_sweep_writes_table_and_figures(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "0 run now" in proc.stdout and "2 pass" in proc.stdout
+
+
+def test_figure_axes_place_numbers_and_names():
+    """A varied name (a battery model, an airframe) gets a labelled position, not a lost NaN point."""
+    from sitl.sweep.plots import _Axis
+
+    rows = [{"b": "thevenin", "m": 0.5}, {"b": "shepherd", "m": 1.0}, {"b": "thevenin", "m": 1.5}]
+    names, numbers = _Axis("b", rows), _Axis("m", rows)
+    assert [names(r["b"]) for r in rows] == [0.0, 1.0, 0.0] and names.labels == ["thevenin", "shepherd"]
+    assert [numbers(r["m"]) for r in rows] == [0.5, 1.0, 1.5] and numbers.labels == []

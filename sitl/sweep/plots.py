@@ -43,8 +43,33 @@ def _xy(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> dict[tuple[Any, A
     return pts
 
 
-def _axis_values(v: Any) -> float:
-    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+class _Axis:
+    """Where a field's values go on a figure axis: numbers as they are, anything else (a battery
+    model, an airframe name) at 0, 1, 2, ... in the order the sweep lists them, labelled."""
+
+    def __init__(self, field: str | None, rows: Sequence[Mapping[str, Any]]) -> None:
+        values = [r.get(field) for r in rows] if field else [0.0]
+        self.numeric = all(_is_number(v) for v in values)
+        self.labels: list[Any] = []
+        if not self.numeric:
+            for v in values:
+                if v not in self.labels:
+                    self.labels.append(v)
+
+    def __call__(self, v: Any) -> float:
+        if self.numeric:
+            return float(v) if _is_number(v) else math.nan
+        return float(self.labels.index(v)) if v in self.labels else math.nan
+
+    def ticks(self, set_ticks: Any, set_labels: Any) -> None:
+        """Label a categorical axis (no-op for numbers)."""
+        if not self.numeric:
+            set_ticks(range(len(self.labels)))
+            set_labels([str(v) for v in self.labels])
 
 
 def plot_sweep(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path | None = None) -> list[Path]:
@@ -61,6 +86,7 @@ def plot_sweep(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path
     groups = _groups(spec, rows, panel)
     paths = []
     y_label = spec.plot_y or ""
+    ax_x, ax_y = _Axis(spec.plot_x, rows), _Axis(spec.plot_y, rows)
     for kind in ("endurance", "pass_fail"):
         n = len(groups)
         fig, axes = plt.subplots(1, n, figsize=(4.6 * n + 1.2, 4.2), squeeze=False, sharey=True)
@@ -69,7 +95,7 @@ def plot_sweep(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path
         mappable = None
         for ax, (key, group) in zip(axes[0], groups.items(), strict=True):
             for (x, y), pts in _xy(spec, group).items():
-                xs, ys = _axis_values(x), _axis_values(y)
+                xs, ys = ax_x(x), ax_y(y)
                 if kind == "endurance":
                     vals = [p["flight_time_min"] for p in pts if p.get("status") == "ok"
                             and p.get("flight_time_min") is not None]  # fmt: skip
@@ -90,7 +116,10 @@ def plot_sweep(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path
                                                              ("pass" if passed else "fail"))  # fmt: skip
                     ax.annotate(text, (xs, ys), ha="center", va="center", fontsize=6)
             ax.set_xlabel(spec.plot_x or "")
+            ax_x.ticks(ax.set_xticks, ax.set_xticklabels)
+            ax_y.ticks(ax.set_yticks, ax.set_yticklabels)
             ax.grid(True, alpha=0.3)
+            ax.margins(0.12)  # the squares at the ends of a range stay inside the frame
             if panel:
                 ax.set_title(f"{panel} = {key}", fontsize=9)
         axes[0][0].set_ylabel(y_label)
