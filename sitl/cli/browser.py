@@ -54,13 +54,15 @@ def start_web(port: int | None, recording: str | Path | None = None) -> Any:
     """
     if port is None:
         return None
+    import socket
+
     from bridges.web import WebViewer
 
     web = WebViewer(port, recording=recording).start()
     print(
         f"sitl: web viewer at {web.url}\n"
-        f"sitl:   from another machine: ssh -L {web.web_port}:127.0.0.1:{web.web_port} "
-        f"-L {web.grpc_port}:127.0.0.1:{web.grpc_port} THIS_HOST, then open the same URL there",
+        f"sitl:   from another machine: ssh -N -L {web.web_port}:127.0.0.1:{web.web_port} "
+        f"-L {web.grpc_port}:127.0.0.1:{web.grpc_port} {socket.gethostname()}, then open the same URL there",
         file=sys.stderr,
     )
     return web
