@@ -11,6 +11,9 @@ on the ground at home with the motors commanded to 0.6 (it climbs), for ``--sim-
   (setReal of the 4 throttles, doStep, getReal of the 25 outputs) at 1 ms and 10 ms communication
   steps, and ``fmpy.simulate_fmu`` at a 10 ms output interval.
 
+Times are this process's CPU time (``time.process_time``: the FMUs run in it too), so that a
+shared, loaded machine does not inflate them; the ratios are what to quote.
+
     python bench/fmi.py [--sim-seconds 20]
 """
 
@@ -69,10 +72,10 @@ def time_simulation(doc: dict, steps: int, chunk: int) -> tuple[float, float]:
     sim = Simulation(scenario_from_dict(doc))
     sim.set_actuators([THROTTLE] * 4, True)
     sim.step(1)  # compile / load the cached kernel, outside the timing
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(steps // chunk):
         sim.step(chunk)
-    wall = time.perf_counter() - t0
+    wall = time.process_time() - t0
     return wall / (steps // chunk * chunk) * 1e6, -float(sim.x[2])
 
 
@@ -90,12 +93,12 @@ def time_exported(fmu_path: Path, sim_seconds: float, step_s: float) -> tuple[fl
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     n = round(sim_seconds / step_s)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for i in range(n):
         fmu.setReal(throttles, [THROTTLE] * 4)
         fmu.doStep(currentCommunicationPoint=i * step_s, communicationStepSize=step_s)
         values = fmu.getReal(outputs)
-    wall = time.perf_counter() - t0
+    wall = time.process_time() - t0
     altitude = values[outputs.index(ref["altitude"])]
     fmu.terminate()
     fmu.freeInstance()
@@ -158,7 +161,7 @@ def main() -> int:
         )
         wall = time.perf_counter() - t0
         print(
-            f"fmpy.simulate_fmu, 10 ms output {wall:.3f} s wall for {args.sim_seconds:g} s sim: "
+            f"fmpy.simulate_fmu, 10 ms output {wall:.3f} s CPU for {args.sim_seconds:g} s sim: "
             f"real-time factor {args.sim_seconds / wall:.0f}x, start-up included "
             f"({len(result)} rows, alt {result['altitude'][-1]:.2f} m)"
         )

@@ -37,6 +37,7 @@ _CAUSALITY = {
     "output": Fmi2Causality.output,
     "parameter": Fmi2Causality.parameter,
 }
+_INPUT_NAMES = tuple(v.name for v in ALL if v.causality == "input")
 # a communication point may carry float noise (FMPy adds up step sizes): tolerated up to 1 ns
 _TIME_TOLERANCE_US = 1e-3
 
@@ -149,9 +150,9 @@ class QuadsitlVehicle(Fmi2Slave):
         """Inputs onto the kernel arrays; a one-line reason when one is not acceptable."""
         values = self._values
         sim = self._sim
-        for v in ALL:
-            if v.causality == "input" and not math.isfinite(values[v.name]):
-                return f"input {v.name} = {values[v.name]!r} is not a finite number"
+        for name in _INPUT_NAMES:
+            if not math.isfinite(values[name]):
+                return f"input {name} = {values[name]!r} is not a finite number"
         mass = float(values["payload_mass"])
         if mass < 0.0:
             return f"input payload_mass = {mass!r} kg is negative (allowed >= 0 kg)"
