@@ -560,11 +560,24 @@ def _rule_mission_takeoff_alt(r: Mapping[str, Any], err: Err) -> None:
         )
 
 
+def _rule_one_flyer(r: Mapping[str, Any], err: Err) -> None:
+    # a controller FMU replaces the embedded autopilot: a scenario names one or the other
+    table, fmu = r["autopilot"], r["controller.fmu"]
+    if fmu is INVALID or table is INVALID or not fmu or not table:
+        return
+    if table.get("enabled", True) is not False:
+        err(
+            f"controller.fmu = {fmt_value(fmu)} and an [autopilot] table both fly the vehicle "
+            "(remove one, or set autopilot.enabled = false)"
+        )
+
+
 _RULES: tuple[Callable[[Mapping[str, Any], Err], None], ...] = (
     _rule_release_after_attach,
     _rule_schedule,
     _rule_on_ground,
     _rule_mission_takeoff_alt,
+    _rule_one_flyer,
 )
 
 

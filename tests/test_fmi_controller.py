@@ -167,3 +167,17 @@ def test_a_wrong_controller_mapping_is_one_line_at_load_exit_2(controller, contr
     assert done.returncode == 2, done.stderr
     assert expected in done.stderr and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_a_controller_fmu_and_the_embedded_autopilot_are_not_both_flying(controller):
+    tmp, fmu = controller
+    from sitl.scenario import ScenarioError
+
+    doc = _doc(None, fmu.name)
+    doc["autopilot"] = {"takeoff_s": 1.0}
+    with pytest.raises(
+        ScenarioError, match=r"controller.fmu = \"hold.fmu\" and an \[autopilot\] table both fly"
+    ):
+        load_scenario(write_scenario(tmp / "both.toml", doc))
+    doc["autopilot"]["enabled"] = False
+    assert load_scenario(write_scenario(tmp / "both.toml", doc)).controller.fmu == "hold.fmu"
