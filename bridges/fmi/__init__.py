@@ -4,11 +4,12 @@
 slave (``fmu_model``) steps the same compiled kernel as ``sitl run``; ``variables`` is its
 interface, named and united from the kernel's layout tables. ``import_battery`` runs a battery FMU
 (FMPy) in place of the built-in pack, ``import_controller`` a controller FMU in place of the
-embedded autopilot; ``fmu_check`` checks an FMU's variables against what the scenario maps.
+embedded autopilot; ``fmu_check`` checks an FMU's variables against what the scenario maps and
+``load_check`` runs that at scenario load.
 """
 
-from bridges.fmi.fmu_check import scenario_fmu_problems
 from bridges.fmi.import_battery import open_battery_fmu
+from bridges.fmi.load_check import scenario_fmu_problems
 from sitl.scenario import LOAD_CHECKS
 from sitl.simulation import EXTERNAL_BATTERY_OPENERS
 

@@ -30,7 +30,8 @@ def format_summary(scenario: Any, result: Any) -> str:
     """The human-readable flight summary printed at the end of a run."""
     s = result.summary
     pt = scenario.powertrain
-    battery = f"FMU {Path(pt.battery_fmu).name}" if pt.battery_fmu else pt.battery or "airframe"
+    fmu = getattr(pt, "battery_fmu", None)
+    battery = f"FMU {Path(fmu).name}" if fmu else pt.battery or "airframe"
     models = f"motor {pt.motor}, battery {battery}, converter {pt.converter}"
     lines = [
         f"scenario      {scenario.meta.name}  (airframe {scenario.meta.airframe}, "
