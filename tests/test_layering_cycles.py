@@ -139,11 +139,7 @@ def _edges(graph: Mapping[str, Iterable[str]], members: list[str], package_of=la
 
 # Known cycles, each for its module's owner to remove: the test fails on any other cycle, and when
 # a known one is gone (so that its entry goes with it).
-KNOWN_MODULE_CYCLES = {
-    # fmu_check.scenario_fmu_problems imports the two importers inside a function, and they import
-    # fmu_check's helpers: the shared checks belong in a module the importers and the hook both use
-    ("bridges.fmi.fmu_check", "bridges.fmi.import_battery", "bridges.fmi.import_controller"),
-}
+KNOWN_MODULE_CYCLES: set[tuple[str, ...]] = set()
 
 
 def test_no_import_cycle_between_modules():
