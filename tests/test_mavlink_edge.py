@@ -334,3 +334,15 @@ def test_served_vehicle_survives_the_issue_packets_and_keeps_holding():
         finally:
             m.close()
     assert v.error is None
+
+
+def test_autopilot_refuses_non_finite_offboard_setpoints_and_keeps_the_last_good_one():
+    """The last line behind the edge: the autopilot's own offboard API (scripts call it directly)."""
+    from sitl.autopilot.offboard import Offboard
+
+    ob = Offboard()
+    assert ob.velocity_ned(1000, 1.0, 0.0, 0.0, NAN) == ""
+    assert "not finite" in ob.velocity_ned(2000, INF, 0.0, 0.0, NAN)
+    assert "not finite" in ob.position_ned(2000, 0.0, NAN, -10.0, NAN)
+    assert ob.kind == "velocity" and list(ob.vel) == [1.0, 0.0, 0.0] and ob.time_us == 1000
+    assert ob.attitude(3000, [INF, 0, 0, 0], 0.5) != ""  # |q| = inf would normalise to NaN

@@ -650,14 +650,14 @@ class Autopilot:
     def offboard_position_ned(
         self, north_m: float, east_m: float, down_m: float, yaw_rad: float = math.nan
     ) -> CommandResult:
-        self.offboard.position_ned(self.state.time_us, north_m, east_m, down_m, yaw_rad)
-        return ACCEPTED
+        refusal = self.offboard.position_ned(self.state.time_us, north_m, east_m, down_m, yaw_rad)
+        return CommandResult(MAV_RESULT_DENIED, refusal) if refusal else ACCEPTED
 
     def offboard_velocity_ned(
         self, vn_m_s: float, ve_m_s: float, vd_m_s: float, yaw_rad: float = math.nan
     ) -> CommandResult:
-        self.offboard.velocity_ned(self.state.time_us, vn_m_s, ve_m_s, vd_m_s, yaw_rad)
-        return ACCEPTED
+        refusal = self.offboard.velocity_ned(self.state.time_us, vn_m_s, ve_m_s, vd_m_s, yaw_rad)
+        return CommandResult(MAV_RESULT_DENIED, refusal) if refusal else ACCEPTED
 
     def offboard_attitude(self, q_wxyz: Sequence[float], thrust: float) -> CommandResult:
         refusal = self.offboard.attitude(self.state.time_us, q_wxyz, thrust)
