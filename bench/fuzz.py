@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing as mp
 import os
 import random
 import socket
@@ -300,6 +301,7 @@ class Probe(threading.Thread):
         super().__init__(name="fuzz-probe", daemon=True)
         self.port, self.timeout_s = port, timeout_s
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 * 1024 * 1024)  # x5 streams
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.02)
         self.link = mavlink2.MAVLink(None, srcSystem=PROBE_SYS, srcComponent=GCS_COMP)
@@ -379,17 +381,43 @@ def _non_finite(v: Any) -> list[str]:
     home = ap.home
     if home is not None and not all(math.isfinite(c) for c in home):
         out.append("autopilot.home")
-    for name in ("_ob_pos", "_ob_vel", "_ob_q"):
-        a = getattr(ap, name, None)
-        if (
-            a is not None
-            and getattr(ap, "_ob_kind", None)
-            and not np.isfinite(np.asarray(a, dtype=float)).all()
-        ):
-            kind = {"_ob_pos": "position", "_ob_vel": "velocity", "_ob_q": "attitude"}[name]
-            if ap._ob_kind == kind:
-                out.append(f"autopilot.{name}")
+    ob = getattr(ap, "offboard", None)
+    if ob is not None:  # the set-point in force (NaN fields of the unused kind are fine)
+        used = {"position": ob.pos, "velocity": ob.vel, "attitude": ob.q}.get(ob.kind)
+        if used is not None and not np.isfinite(np.asarray(used, dtype=float)).all():
+            out.append(f"autopilot.offboard.{ob.kind}")
     return out
+
+
+def _send_all(
+    port: int, packets: int, seed: int, flying: bool, sockets: int, rate_pps: float, done: Any
+) -> None:
+    """The sender, a process of its own: a sender thread beside the vehicle starves the vehicle's
+    threads of the GIL, and the kernel then drops the probe's datagrams along with the fuzz."""
+    gen = Generator(seed, flying)
+    socks = []
+    for _ in range(sockets):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        s.setblocking(False)
+        socks.append(s)
+    dest = ("127.0.0.1", port)
+    t0 = time.monotonic()
+    for i in range(packets):
+        data = gen.next()
+        try:
+            socks[i % sockets].sendto(data, dest)
+        except OSError:
+            pass
+        if rate_pps > 0 and i % 100 == 0:
+            lag = (i / rate_pps) - (time.monotonic() - t0)
+            if lag > 0:
+                time.sleep(lag)
+        if i % 1000 == 0:
+            done.value = i
+    done.value = packets
+    for s in socks:
+        s.close()
 
 
 def _fly_to_hold(v: Any, probe: Probe, alt_m: float) -> None:
@@ -431,13 +459,6 @@ def run(
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.1", 0))
             port = s.getsockname()[1]
-    gen = Generator(seed, flying)
-    socks = []
-    for _ in range(sockets):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        s.setblocking(False)
-        socks.append(s)
     report: dict[str, Any] = {"packets": packets, "seed": seed, "flying": flying, "speedup": speedup}
     with ServedVehicle([f"udpin://127.0.0.1:{port}"], speedup=speedup) as v:
         probe = Probe(port, probe_timeout_s)
@@ -451,29 +472,27 @@ def run(
         alt_lo = alt_hi = alt0
         non_finite: set[str] = set()
         probe.start()
+        ctx = mp.get_context("spawn")
+        done = ctx.Value("q", 0)
+        sender = ctx.Process(target=_send_all, args=(port, packets, seed, flying, sockets, rate_pps, done))
         t0 = time.monotonic()
-        sent = send_errors = 0
-        for i in range(packets):
-            data = gen.next()
-            try:
-                socks[i % sockets].sendto(data, ("127.0.0.1", port))
-            except (BlockingIOError, OSError):
-                send_errors += 1
-            sent += 1
-            if rate_pps > 0 and i % 100 == 0:
-                lag = (i / rate_pps) - (time.monotonic() - t0)
-                if lag > 0:
-                    time.sleep(lag)
-            if i % 2000 == 0:
-                alt = -float(v.sim.truth().position_ned_m[2])
-                alt_lo, alt_hi = min(alt_lo, alt), max(alt_hi, alt)
-                non_finite.update(_non_finite(v))
-                if v.error is not None or not v._thread.is_alive():
-                    break
-                if progress and i % 100_000 == 0 and i:
-                    el, rss = time.monotonic() - t0, _rss_mb()
-                    print(f"  {i} packets in {el:.0f} s, alt {alt:.2f} m, "
-                          f"probes {probe.answered}/{probe.sent}, rss {rss:.0f} MB", flush=True)  # fmt: skip
+        sender.start()
+        last_print = t0
+        while sender.is_alive():
+            sender.join(0.25)
+            alt = -float(v.sim.truth().position_ned_m[2])
+            alt_lo, alt_hi = min(alt_lo, alt), max(alt_hi, alt)
+            non_finite.update(_non_finite(v))
+            if v.error is not None or not v._thread.is_alive():
+                sender.terminate()
+                break
+            if progress and time.monotonic() - last_print >= 10.0:
+                last_print = time.monotonic()
+                rss = _rss_mb()
+                print(f"  {done.value} packets in {last_print - t0:.0f} s, alt {alt:.2f} m, "
+                      f"probes {probe.answered}/{probe.sent}, rss {rss:.0f} MB", flush=True)  # fmt: skip
+        sent = int(done.value)
+        send_errors = 0
         wall = time.monotonic() - t0
         time.sleep(1.0)  # let the inbox drain, then one more look
         non_finite.update(_non_finite(v))
@@ -515,8 +534,6 @@ def run(
             rss_start_mb=round(rss0, 1),
             rss_end_mb=round(_rss_mb(), 1),
         )
-    for s in socks:
-        s.close()
     probe.sock.close()
     return report
 

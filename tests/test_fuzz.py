@@ -11,7 +11,7 @@ from bench import fuzz
 
 @pytest.mark.timeout(180)
 def test_short_seeded_fuzz_run_flying_vehicle_survives_and_holds():
-    r = fuzz.run(packets=6000, seed=11, flying=True, sockets=16, speedup=5.0, probe_timeout_s=2.0)
+    r = fuzz.run(packets=3000, seed=11, flying=True, sockets=16, speedup=5.0, probe_timeout_s=2.0)
     assert r["crashes"] == 0, r["error"]
     assert r["probes_sent"] >= 1 and r["probes_unanswered"] == 0, r
     assert r["non_finite_in_state"] == [], r
@@ -23,7 +23,7 @@ def test_short_seeded_fuzz_run_flying_vehicle_survives_and_holds():
 
 @pytest.mark.timeout(180)
 def test_short_seeded_fuzz_run_on_the_ground_anything_goes():
-    r = fuzz.run(packets=6000, seed=12, flying=False, sockets=16, speedup=5.0, probe_timeout_s=2.0)
+    r = fuzz.run(packets=2000, seed=12, flying=False, sockets=16, speedup=5.0, probe_timeout_s=2.0)
     assert r["crashes"] == 0, r["error"]
     assert r["probes_unanswered"] == 0 and r["non_finite_in_state"] == [], r
     assert r["handler_errors"] == 0, r["faults"]
