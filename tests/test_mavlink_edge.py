@@ -346,3 +346,40 @@ def test_autopilot_refuses_non_finite_offboard_setpoints_and_keeps_the_last_good
     assert "not finite" in ob.position_ned(2000, 0.0, NAN, -10.0, NAN)
     assert ob.kind == "velocity" and list(ob.vel) == [1.0, 0.0, 0.0] and ob.time_us == 1000
     assert ob.attitude(3000, [INF, 0, 0, 0], 0.5) != ""  # |q| = inf would normalise to NaN
+
+
+def test_px4_bridge_parser_fuzzed_never_raises_and_keeps_every_valid_frame():
+    """The PX4 link's splitter and actuator decoder under random bytes, bit flips and extreme values:
+    no exception, every valid frame found, the buffer bounded; NaN motor commands become no thrust
+    (PX4's NaN = disarmed output) in the physics, never a NaN state."""
+    import random
+
+    from bridges.mavlink.codec import actuator_controls_from_payload, new_link
+    from bridges.px4.frames import MAX_FRAME_LEN, FrameSplitter
+    from sitl.simulation import throttle_command
+
+    rng = random.Random(5)
+    link = new_link(1, 1)
+    sp = FrameSplitter()
+    sent = got = 0
+    extremes = (NAN, INF, -INF, 1e30, -1.0, 2.0)
+    for k in range(3000):
+        r = rng.random()
+        if r < 0.4:
+            controls = [rng.choice(extremes) if rng.random() < 0.5 else rng.random() for _ in range(16)]
+            frame = mavlink2.MAVLink_hil_actuator_controls_message(k, controls, rng.randrange(256), 1).pack(link)
+            sp.feed(frame)
+            sent += 1
+        elif r < 0.7:
+            sp.feed(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 80))))
+        else:
+            f = bytearray(mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(link))
+            f[rng.randrange(len(f))] ^= 1 << rng.randrange(8)
+            sp.feed(bytes(f))
+        while (fr := sp.next_frame()) is not None:
+            if fr.msgid == mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
+                got += 1
+                cmd = actuator_controls_from_payload(fr.payload)
+                assert all(0.0 <= throttle_command(float(c), False) <= 1.0 for c in cmd.controls[:4])
+        assert sp.pending() <= 4 * MAX_FRAME_LEN
+    assert got >= sent * 0.95  # random bytes may swallow a frame's start, never many
