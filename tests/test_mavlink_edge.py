@@ -367,8 +367,8 @@ def test_px4_bridge_parser_fuzzed_never_raises_and_keeps_every_valid_frame():
         r = rng.random()
         if r < 0.4:
             controls = [rng.choice(extremes) if rng.random() < 0.5 else rng.random() for _ in range(16)]
-            frame = mavlink2.MAVLink_hil_actuator_controls_message(k, controls, rng.randrange(256), 1).pack(link)
-            sp.feed(frame)
+            msg = mavlink2.MAVLink_hil_actuator_controls_message(k, controls, rng.randrange(256), 1)
+            sp.feed(msg.pack(link))
             sent += 1
         elif r < 0.7:
             sp.feed(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 80))))
