@@ -47,6 +47,11 @@ DISPATCH_BUDGET_S = 0.002  # [s] of wall time per tick for client messages: the 
 # or a parameter download is request/answer; offboard streams are 20-50 Hz).
 PEER_RATE_PER_S = 1000.0  # [datagrams/s] sustained
 PEER_BURST = 2000.0  # [datagrams]
+# Parsing costs ~50 us a datagram: all peers together get GLOBAL_RATE_PER_S beyond each one's
+# guaranteed PEER_GUARANTEED_PER_S, so many flooding ports cannot starve the physics, and a ground
+# station sending its usual tens of messages a second always gets through.
+GLOBAL_RATE_PER_S = 5000.0  # [datagrams/s]
+PEER_GUARANTEED_PER_S = 100.0  # [datagrams/s] (burst 200) parsed whatever the others send
 PEER_BYTES_PER_S = 300_000.0  # [B/s] sustained
 PEER_BYTES_BURST = 600_000.0  # [B]
 MAX_PEERS_TRACKED = 256  # parsers/budgets kept (least recently seen forgotten first)
@@ -59,6 +64,7 @@ WARN_PERIOD_S = 5.0  # [s] wall: one STATUSTEXT per kind of refusal at most this
 # simulation thread (its forced-switch request is only made when the GIL did not change hands for
 # the whole switch interval), and the physics stood still: 0.0 s of sim time per second at 43k/s.
 IO_YIELD_S = 0.0002
+IO_SLICE_S = 0.002  # [s] of reading (a flood's datagrams cost ~5 us each when over budget) per yield
 log = logging.getLogger("quadsitl.mavlink")
 EARTH_RADIUS_M = 6_378_137.0
 
@@ -148,6 +154,7 @@ class _Peer:
     parser: Any
     datagrams: _Budget
     octets: _Budget
+    guaranteed: _Budget
     flooding_since: float | None = None
     inbox: collections.deque[tuple[Origin, Any]] = field(default_factory=collections.deque)
 
@@ -228,6 +235,7 @@ class MavlinkEndpoint:
         self._tx_lock = threading.Lock()
         self._peers: collections.OrderedDict[tuple[int, Any], _Peer] = collections.OrderedDict()
         self._rr = 0  # round-robin start among the peers' inboxes
+        self._global_budget = _Budget(GLOBAL_RATE_PER_S, GLOBAL_RATE_PER_S, time.monotonic())
         self._param_lists: collections.OrderedDict[tuple[int, Any], list[Any]] = collections.OrderedDict()
         self._warned: dict[str, float] = {}  # kind -> wall time of its last STATUSTEXT
         self.signing_key: bytes | None = None
@@ -330,13 +338,19 @@ class MavlinkEndpoint:
         backlog = False
         for s in readable:
             link = socks[s]
-            try:
-                chunks = link.read(s)
-            except OSError:
-                continue
-            for peer, data in chunks:
-                self._parse(link, peer, data)
-            backlog = backlog or len(chunks) >= READ_BATCH
+            t_end = time.perf_counter() + IO_SLICE_S
+            while True:  # batches until the socket is empty or the slice is used up
+                try:
+                    chunks = link.read(s)
+                except OSError:
+                    break
+                for peer, data in chunks:
+                    self._parse(link, peer, data)
+                if len(chunks) < READ_BATCH:
+                    break
+                if time.perf_counter() > t_end:
+                    backlog = True
+                    break
         if backlog:
             time.sleep(IO_YIELD_S)  # let the simulation thread have the GIL (see IO_YIELD_S)
         return next_hb
@@ -351,6 +365,7 @@ class MavlinkEndpoint:
                 self._new_parser(),
                 _Budget(PEER_RATE_PER_S, PEER_BURST, now),
                 _Budget(PEER_BYTES_PER_S, PEER_BYTES_BURST, now),
+                _Budget(PEER_GUARANTEED_PER_S, 2.0 * PEER_GUARANTEED_PER_S, now),
             )
         else:
             self._peers.move_to_end(key)
@@ -366,7 +381,10 @@ class MavlinkEndpoint:
     def _parse(self, link: Link, peer: Any, data: bytes) -> None:
         now = time.monotonic()
         p = self._peer(link, peer, now)
-        if not (p.datagrams.take(1.0, now) and p.octets.take(float(len(data)), now)):
+        within = p.datagrams.take(1.0, now) and p.octets.take(float(len(data)), now)
+        if within and not p.guaranteed.take(1.0, now):
+            within = self._global_budget.take(1.0, now)  # beyond its share: only while all are calm
+        if not within:
             # over budget: dropped before any parsing, so a flood costs a recvfrom per datagram
             self.stats.rx_flood_dropped += 1
             if p.flooding_since is None or now - p.flooding_since > 60.0:
