@@ -50,7 +50,7 @@ PEER_BURST = 2000.0  # [datagrams]
 # Parsing costs ~50 us a datagram: all peers together get GLOBAL_RATE_PER_S beyond each one's
 # guaranteed PEER_GUARANTEED_PER_S, so many flooding ports cannot starve the physics, and a ground
 # station sending its usual tens of messages a second always gets through.
-GLOBAL_RATE_PER_S = 5000.0  # [datagrams/s]
+GLOBAL_RATE_PER_S = 2000.0  # [datagrams/s]
 PEER_GUARANTEED_PER_S = 100.0  # [datagrams/s] (burst 200) parsed whatever the others send
 PEER_BYTES_PER_S = 300_000.0  # [B/s] sustained
 PEER_BYTES_BURST = 600_000.0  # [B]
