@@ -50,7 +50,9 @@ def _frames(kind: str) -> list[bytes]:
 
 
 def flooder(port: int, kind: str, rate: float, seconds: float, sockets: int, counter: Any) -> None:
-    """Child process: ``rate`` datagrams/s for ``seconds`` (paced in 1 ms slices)."""
+    """Child process: ``rate`` datagrams/s for ``seconds`` (paced in 1 ms slices). Niced: a flood
+    comes from another machine; here it must not take the vehicle's core (2-core CI boxes)."""
+    os.nice(19)
     frames = _frames(kind)
     socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(sockets)]
     for s in socks:
