@@ -67,6 +67,7 @@ FLIGHT_COMMANDS = (
 FLIGHT_CHANGING_TYPES = (
     "COMMAND_LONG", "COMMAND_INT", "SET_MODE", "SET_POSITION_TARGET_LOCAL_NED",
     "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET", "MISSION_SET_CURRENT", "PARAM_SET",
+    "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE",  # sticks fly the vehicle (and their loss returns it)
     "SETUP_SIGNING",
 )  # fmt: skip
 BY_NAME = {cls.msgname: cls for cls in mavlink2.mavlink_map.values()}
