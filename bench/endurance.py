@@ -68,7 +68,7 @@ def parts(n: int = 20000) -> dict[str, float]:
         "build_hil_state_quaternion": _per_call_us(lambda: build_hil_state_quaternion(sample), n),
         "Autopilot.update (mean, 50 Hz part amortized)": _per_call_us(update, n),
         "  of which compiled inner loop call": _per_call_us(
-            lambda: C.inner_loop(q, rates, tick[7], tick[3], tick[4], tick[8], False, *tick[9:]), n
+            lambda: C.inner_loop(q, rates, tick[7], tick[3], tick[4], tick[8], False, *tick[9:14]), n
         ),
         "  of which compiled position control (per 50 Hz call)": _per_call_us(
             lambda: C.position_control(pos, vel, *ap.position_control_state()), n

@@ -16,6 +16,7 @@ autopilot, ``enabled = true`` alone flies with defaults)::
     mission_hold_s = 0.0       # hold time at each waypoint [s]
     mission_speed_m_s = 5.0    # DO_CHANGE_SPEED before the first waypoint (absent: MPC_XY_CRUISE)
     return_after_mission = false   # a NAV_RETURN_TO_LAUNCH item at the end
+    estimator = "truth"        # "ekf": fly on the sensors (sitl.autopilot.ekf); "truth": HIL_STATE_QUATERNION
 """
 
 from __future__ import annotations
@@ -29,7 +30,20 @@ import numpy as np
 from common.jit import njit
 from sitl.autopilot import Autopilot, AutopilotConfig, MissionItem, ParameterError, ParameterStore
 from sitl.autopilot.control import control_step
-from sitl.autopilot.estimator import attitude_rates_from_hsq
+from sitl.autopilot.ekf import (
+    HIL_ACCEL_GYRO,
+    HIL_BARO,
+    HIL_MAG,
+    HS_ACCEL,
+    HS_FIELDS,
+    HS_GYRO,
+    HS_MAG,
+    HS_PRESSURE_ALT,
+    HS_SIZE,
+    HS_TIME,
+    ekf_sensor_step,
+)
+from sitl.autopilot.estimator import DEFAULT_ESTIMATOR, ESTIMATORS, attitude_rates_from_hsq
 from sitl.autopilot.types import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_RETURN_TO_LAUNCH,
@@ -55,9 +69,17 @@ from vehicle.layout import A_THROTTLE, MOTOR_MODELS, N_ROTORS, P_ESC_VREF, P_MOT
 from vehicle.model import hover_point
 from vehicle.sensors import (
     NOISE_PER_SAMPLE,
+    SS_MAG_NED,
     SS_NOISE_POS,
+    SV_ACCEL,
+    SV_ACCEL_GYRO_NEW,
+    SV_BARO_NEW,
     SV_BATTERY_NEW,
     SV_GPS_NEW,
+    SV_GYRO,
+    SV_MAG,
+    SV_MAG_NEW,
+    SV_PRESSURE_ALT,
     SV_TRUTH_ACCEL,
     SV_TRUTH_ALT,
     SV_TRUTH_IAS,
@@ -80,6 +102,7 @@ AUTOPILOT_KEYS = (
     "mission_hold_s",
     "mission_speed_m_s",
     "return_after_mission",
+    "estimator",
 )
 
 
@@ -189,6 +212,9 @@ def check_autopilot_table(table: Mapping[str, Any]) -> list[str]:
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in wp)
             ):
                 errors.append(f"autopilot.mission[{i}] = {wp!r}: must be [north_m, east_m, alt_m]")
+    est = table.get("estimator", DEFAULT_ESTIMATOR)
+    if est not in ESTIMATORS:
+        errors.append(f"autopilot.estimator = {est!r}: must be one of {', '.join(ESTIMATORS)}")
     for key in ("enabled", "return_after_mission"):
         if key in table and not isinstance(table[key], bool):
             errors.append(f"autopilot.{key} = {table[key]!r}: must be true or false")
@@ -259,6 +285,28 @@ def hsq_from_sample_vector(t_us: int, sv: np.ndarray, hsq: np.ndarray) -> None:
     )
 
 
+@njit
+def hil_sensor_from_sample_vector(t_us: int, sv: np.ndarray, hs: np.ndarray) -> None:
+    """The EKF's HIL_SENSOR array record (``sitl.autopilot.ekf.HS_*``) from a sensor sample vector.
+
+    The same fields and HIL_SENSOR_UPDATED_FLAGS as ``build_hil_sensor(sample)``.
+    """
+    hs[HS_TIME] = t_us
+    for i in range(3):
+        hs[HS_ACCEL + i] = sv[SV_ACCEL + i]
+        hs[HS_GYRO + i] = sv[SV_GYRO + i]
+        hs[HS_MAG + i] = sv[SV_MAG + i]
+    hs[HS_PRESSURE_ALT] = sv[SV_PRESSURE_ALT]
+    flags = 0
+    if sv[SV_ACCEL_GYRO_NEW] > 0.5:
+        flags |= HIL_ACCEL_GYRO
+    if sv[SV_MAG_NEW] > 0.5:
+        flags |= HIL_MAG
+    if sv[SV_BARO_NEW] > 0.5:
+        flags |= HIL_BARO
+    hs[HS_FIELDS] = flags
+
+
 # why control_ticks stopped (its third result)
 TICKS_DONE = 0  # all n ticks done (no physics after the last)
 TICKS_PYTHON = 1  # at a tick that needs Python: sensed, its HIL_STATE_QUATERNION built, not controlled
@@ -299,6 +347,8 @@ def control_ticks(
     alloc: np.ndarray,
     dt: float,
     motors: np.ndarray,
+    ekf: np.ndarray,
+    hs: np.ndarray,
 ) -> tuple[int, int, int]:
     """Up to ``n`` backend ticks, the first after ``lead_steps`` physics steps from ``t_us`` [µs] and
     ``tick_steps`` physics steps between two of them.
@@ -306,12 +356,15 @@ def control_ticks(
     One tick is what ``on_tick`` + ``apply_actuator_command`` do: sample the sensors
     (:func:`~vehicle.sensors.sense_state`), build the HIL_STATE_QUATERNION array record, the
     autopilot's estimator and 250 Hz control step on it (``Autopilot.control_tick_state``), the motor
-    commands onto the actuators (``Simulation.set_actuators``). A tick at which the autopilot needs
-    Python (its 50 Hz step is due at ``next_outer_us``, or GPS or the battery monitor has a new
-    reading: their records are built in Python) is sensed and its record built, then it returns
-    ``TICKS_PYTHON``; the caller does ``Autopilot.update_before_control`` and calls again with
-    ``resume``, which starts with that tick's control step. It returns ``TICKS_STOPPED`` before
-    sensing a tick when the noise block could run short (or the sensor time would go backwards).
+    commands onto the actuators (``Simulation.set_actuators``). With an EKF (``ekf`` not empty) the
+    estimator step is :func:`~sitl.autopilot.ekf.ekf_sensor_step` on the tick's HIL_SENSOR array
+    record ``hs`` instead (at the sensing, so a ``TICKS_PYTHON`` tick has it done too).
+    A tick at which the autopilot needs Python (its 50 Hz step is due at ``next_outer_us``, or GPS or
+    the battery monitor has a new reading: their records are built in Python) is sensed and its record
+    built, then it returns ``TICKS_PYTHON``; the caller does ``Autopilot.update_before_control`` and
+    calls again with ``resume``, which starts with that tick's control step. It returns
+    ``TICKS_STOPPED`` before sensing a tick when the noise block could run short (or the sensor time
+    would go backwards).
     No physics after the n-th tick.
     Returns (ticks done, time [µs] of the simulation then, why it stopped: ``TICKS_*``).
     """
@@ -327,9 +380,13 @@ def control_ticks(
             if sense_state(t_us, x, aux, p, tv, ss, sv, noise):
                 return done, t_us, TICKS_STOPPED
             hsq_from_sample_vector(t_us, sv, hsq)
+            if ekf.shape[0] > 0:  # the EKF on this tick's HIL_SENSOR record (writes q, rates)
+                hil_sensor_from_sample_vector(t_us, sv, hs)
+                ekf_sensor_step(ekf, hs)
             if t_us >= next_outer_us or sv[SV_GPS_NEW] > 0.5 or sv[SV_BATTERY_NEW] > 0.5:
                 return done, t_us, TICKS_PYTHON
-        attitude_rates_from_hsq(hsq, q, rates)
+        if ekf.shape[0] == 0:
+            attitude_rates_from_hsq(hsq, q, rates)
         control_step(fly, idle, q, rates, q_sp, yaw_rate_ff, thrust, rate_sp_in, g, st, alloc, dt, motors)
         for k in range(N_ROTORS):
             aux[A_THROTTLE + k] = throttle_command(motors[k], failed[k])
@@ -392,11 +449,15 @@ class EmbeddedAutopilotBackend:
             self.params = ParameterStore.for_config(self.config, overrides)
         except ParameterError as exc:
             raise ScenarioError([f"params: {msg}" for msg in str(exc).split("; ")]) from None
-        self.autopilot = Autopilot(self.config, self.params)
+        self.autopilot = Autopilot(self.config, self.params, table.get("estimator", DEFAULT_ESTIMATOR))
+        if hasattr(self.autopilot.estimator, "set_earth_field"):
+            # PX4 looks the field up in its WMM tables at the GPS position; the site's model field here
+            self.autopilot.estimator.set_earth_field(sim.sensors.state[SS_MAG_NED : SS_MAG_NED + 3])
         self.table = table
         self.rate_hz = self.config.control_rate_hz  # runner Backend protocol
         self._last: HilActuatorControls | None = None
         self._hsq = np.zeros(HSQ_SIZE)  # HIL_STATE_QUATERNION array record of the compiled ticks
+        self._hs = np.zeros(HS_SIZE)  # HIL_SENSOR array record of the compiled ticks (EKF)
         self._script_done = False
         self.events: list[tuple[int, int, str]] = []  # (time_us, severity, text), kept for reports
         self.keep_events = True
@@ -483,6 +544,7 @@ class EmbeddedAutopilotBackend:
                 hsq,
                 failed,
                 *state,
+                self._hs,
             )
             if why != TICKS_PYTHON:
                 break

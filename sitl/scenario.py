@@ -49,6 +49,7 @@ from common.schema import (
     resolve,
     type_name,
 )
+from sitl.autopilot.estimator import DEFAULT_ESTIMATOR, ESTIMATORS
 from sitl.autopilot.params import MAV_PARAM_TYPE_INT32, PARAMS, ParamDef
 from vehicle.airframe import AirframeError, load_airframe
 from vehicle.sensors import sensor_rows
@@ -232,6 +233,13 @@ _AUTOPILOT_ROWS: tuple[FieldSpec, ...] = (
         description="DO_CHANGE_SPEED before the first waypoint (absent: MPC_XY_CRUISE)",
     ),
     FieldSpec("return_after_mission", "bool", None, description="a NAV_RETURN_TO_LAUNCH item at the end"),
+    FieldSpec(
+        "estimator",
+        "str",
+        None,
+        choices=ESTIMATORS,
+        description=f"state estimator: ekf (on the sensors) or truth (absent: {DEFAULT_ESTIMATOR})",
+    ),
 )
 
 SCHEMA: tuple[FieldSpec, ...] = (

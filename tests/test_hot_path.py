@@ -28,21 +28,21 @@ TABLE = {
 }
 
 
-def _scenario():
+def _scenario(estimator: str = "truth"):
     return scenario_from_dict(
         {
             "scenario": {"name": "hot", "airframe": "iris", "fidelity": 4, "seed": 3, "duration_s": 40.0},
             "initial": {"position_ned_m": [0.0, 0.0, 0.0], "on_ground": True},
             "input": {"mode": "none", "armed": False},
             "wind": {"velocity_ned_m_s": [1.0, -0.5, 0.0], "gust_std_m_s": 1.0, "gust_tau_s": 0.5},
-            "autopilot": TABLE,
+            "autopilot": {**TABLE, "estimator": estimator},
             "params": {"RTL_RETURN_ALT": 8.0},
         }
     )
 
 
-def _fly(mode: str) -> dict:
-    sim = Simulation(_scenario())
+def _fly(mode: str, estimator: str = "truth") -> dict:
+    sim = Simulation(_scenario(estimator))
     backend = EmbeddedAutopilotBackend(sim)
     calls = [0]
     on_tick = backend.on_tick
@@ -96,16 +96,23 @@ def _same(a, b) -> bool:
     return a == b
 
 
-@pytest.fixture(scope="module")
-def plain():
-    calls, res = _fly("plain")
-    assert calls == res["time"] // 4000 + 1  # every tick
-    return res
+_PLAIN: dict = {}
 
 
-@pytest.mark.parametrize("mode", ["hot", "refusing"])
-def test_hot_path_flight_is_identical_to_plain_ticks(plain, mode):
-    calls, hot = _fly(mode)
+def _plain(estimator: str) -> dict:
+    if estimator not in _PLAIN:
+        calls, res = _fly("plain", estimator)
+        assert calls == res["time"] // 4000 + 1  # every tick
+        _PLAIN[estimator] = res
+    return _PLAIN[estimator]
+
+
+# the EKF (sitl.autopilot.ekf) is stepped inside the compiled ticks on the HIL_SENSOR array record:
+# the same flight as with the records of on_tick
+@pytest.mark.parametrize(("mode", "estimator"), [("hot", "truth"), ("refusing", "truth"), ("hot", "ekf")])
+def test_hot_path_flight_is_identical_to_plain_ticks(mode, estimator):
+    plain = _plain(estimator)
+    calls, hot = _fly(mode, estimator)
     if mode == "hot":
         assert calls <= TABLE["takeoff_s"] * 250 + 1  # only the ticks until the script has armed
     texts = [e[2] for e in plain["events"]]

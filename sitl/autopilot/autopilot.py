@@ -58,7 +58,7 @@ from sitl.autopilot.battery import (
 )
 from sitl.autopilot.commander import Commander
 from sitl.autopilot.config import AutopilotConfig
-from sitl.autopilot.estimator import GroundTruthEstimator, LocalProjection
+from sitl.autopilot.estimator import DEFAULT_ESTIMATOR, LocalProjection, make_estimator
 from sitl.autopilot.failsafe import Failsafe
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.manual import ALTCTL, MANUAL_MODES, STABILIZED, ManualControl
@@ -100,10 +100,16 @@ _DTERM_CUTOFF_HZ = 30.0  # rate-loop D-term low-pass
 class Autopilot:
     """One embedded autopilot (see the module docstring for modes and failsafes)."""
 
-    def __init__(self, config: AutopilotConfig, params: ParameterStore | None = None) -> None:
+    def __init__(
+        self,
+        config: AutopilotConfig,
+        params: ParameterStore | None = None,
+        estimator: str = DEFAULT_ESTIMATOR,
+    ) -> None:
         self.config = config
         self.params = params if params is not None else ParameterStore.for_config(config)
-        self.estimator = GroundTruthEstimator()
+        self.estimator = make_estimator(estimator)  # "truth" (HIL_STATE_QUATERNION) or "ekf"
+        self._no_ekf = np.zeros(0)
         self.battery = BatteryMonitor(self.params)
         n = config.n_rotors
         self._n = n
@@ -306,12 +312,15 @@ class Autopilot:
         attitude from the record (``estimator.from_hsq_array``), then
         ``control.control_step(fly, idle, q, rates, q_sp, yaw_rate_ff, thrust, rate_sp_in, g, st,
         alloc, dt, motors)``. Returns ``(next_outer_us, fly, idle, yaw_rate_ff, thrust, q, rates,
-        q_sp, rate_sp_in, g, st, alloc, dt, motors)``, or None when the estimator has no compiled
-        form. After such ticks call :meth:`finish_control_ticks`. At a tick with GPS, BATTERY_STATUS
+        q_sp, rate_sp_in, g, st, alloc, dt, motors, ekf)``, or None when the estimator has no compiled
+        form; ``ekf`` is the EKF's array (``sitl.autopilot.ekf``, stepped on each tick's HIL_SENSOR
+        record instead of taking the attitude from HIL_STATE_QUATERNION; it writes q and rates) or
+        empty. After such ticks call :meth:`finish_control_ticks`. At a tick with GPS, BATTERY_STATUS
         or the 50 Hz step, :meth:`update_before_control` followed by that control step is the same.
         """
         est = self.estimator
-        if getattr(est, "from_hsq_array", None) is None:
+        ekf = getattr(est, "state", None)  # the EKF's array: the compiled ticks step it
+        if ekf is None and getattr(est, "from_hsq_array", None) is None:
             return None
         q, rates = est.attitude_rates()
         armed = self.state.armed
@@ -330,6 +339,7 @@ class Autopilot:
             self._alloc,
             self._dt,
             self._motors,
+            self._no_ekf if ekf is None else ekf,
         )
 
     def position_control_state(self) -> tuple:

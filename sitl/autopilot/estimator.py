@@ -20,6 +20,7 @@ from typing import Protocol
 import numpy as np
 
 from common.jit import njit
+from sitl.autopilot import ekf as E
 from sitl.autopilot.types import Estimate
 from sitl.messages import (
     HSQ_ATTITUDE_QUATERNION,
@@ -179,3 +180,165 @@ class GroundTruthEstimator:
             quaternion_wxyz=tuple(float(v) for v in self._q),
             rates_frd_rad_s=tuple(float(v) for v in self._rates),
         )
+
+
+ESTIMATORS = ("ekf", "truth")  # [autopilot] estimator = ...
+DEFAULT_ESTIMATOR = "truth"
+
+# ESTIMATOR_STATUS flags (ESTIMATOR_STATUS_FLAGS)
+ESTIMATOR_ATTITUDE = 1
+ESTIMATOR_VELOCITY_HORIZ = 2
+ESTIMATOR_VELOCITY_VERT = 4
+ESTIMATOR_POS_HORIZ_REL = 8
+ESTIMATOR_POS_HORIZ_ABS = 16
+ESTIMATOR_POS_VERT_ABS = 32
+ESTIMATOR_POS_VERT_AGL = 64
+ESTIMATOR_CONST_POS_MODE = 128
+ESTIMATOR_GPS_GLITCH = 1024
+ESTIMATOR_ACCEL_ERROR = 2048
+
+# GPS position not fused for this long: horizontal position lost (PX4 COM_POS_FS_DELAY 1 s)
+POS_TIMEOUT_US = 1_000_000
+
+
+def hil_sensor_into(hs: np.ndarray, m: HilSensor) -> None:
+    """The filter's HIL_SENSOR array record (``ekf.HS_*``) from a HilSensor."""
+    hs[E.HS_TIME] = m.time_usec
+    hs[E.HS_ACCEL], hs[E.HS_ACCEL + 1], hs[E.HS_ACCEL + 2] = m.xacc, m.yacc, m.zacc
+    hs[E.HS_GYRO], hs[E.HS_GYRO + 1], hs[E.HS_GYRO + 2] = m.xgyro, m.ygyro, m.zgyro
+    hs[E.HS_MAG], hs[E.HS_MAG + 1], hs[E.HS_MAG + 2] = m.xmag, m.ymag, m.zmag
+    hs[E.HS_PRESSURE_ALT] = m.pressure_alt
+    hs[E.HS_FIELDS] = m.fields_updated
+
+
+class EkfEstimator:
+    """The error-state EKF of :mod:`sitl.autopilot.ekf` on HIL_SENSOR and HIL_GPS (no ground truth).
+
+    The filter lives in one array (``state``) that compiled callers step with
+    :func:`~sitl.autopilot.ekf.ekf_sensor_step` (``sitl.embedded.control_ticks``); :meth:`update`
+    does the same from the records, and fuses HIL_GPS (origin = the first 3D fix).
+    """
+
+    from_hsq_array = None  # the compiled ticks step ``state`` instead (control_tick_state)
+
+    def __init__(self) -> None:
+        self.projection: LocalProjection | None = None
+        self.gps_fix_type = 0
+        self.gps_satellites = 0
+        self.gps_eph_m = math.inf
+        self.state = E.new_state()
+        self._hs = np.zeros(E.HS_SIZE)
+        self._q = self.state[E.E_Q : E.E_Q + 4]  # views: the compiled step writes them in place
+        self._rates = self.state[E.E_RATES : E.E_RATES + 3]
+        self._pos = self.state[E.E_POS : E.E_POS + 3]
+        self._vel = self.state[E.E_VEL : E.E_VEL + 3]
+        self._nan3 = np.full(3, math.nan)
+        self._gps_vel = np.zeros(3)
+        self.time_us = 0
+
+    def set_earth_field(self, mag_ned_gauss: np.ndarray) -> None:
+        """The earth's field at the site [gauss] NED (PX4 looks it up in the WMM tables)."""
+        self.state[E.E_MAG_EARTH : E.E_MAG_EARTH + 3] = mag_ned_gauss
+        self.state[E.E_MAG_EARTH_KNOWN] = 1.0
+
+    @property
+    def valid(self) -> bool:
+        return self.state[E.E_ALIGNED] > 0.5
+
+    @property
+    def position_valid(self) -> bool:
+        """Horizontal position aided by GPS recently (else: lost, the failsafe's input)."""
+        s = self.state
+        return s[E.E_ORIGIN_SET] > 0.5 and self.time_us - s[E.E_LAST_POS_T] <= POS_TIMEOUT_US
+
+    @property
+    def gyro_stuck(self) -> bool:
+        return self.state[E.E_GYRO_STUCK] > 0.5
+
+    def update(
+        self,
+        time_us: int,
+        hil_sensor: HilSensor | None,
+        hil_gps: HilGps | None,
+        hil_state: HilStateQuaternion | None,
+    ) -> None:
+        self.time_us = time_us
+        if hil_sensor is not None:
+            hil_sensor_into(self._hs, hil_sensor)
+            E.ekf_sensor_step(self.state, self._hs)
+        if hil_gps is not None:
+            self._gps(hil_gps)
+
+    def _gps(self, m: HilGps) -> None:
+        self.gps_fix_type = m.fix_type
+        self.gps_satellites = m.satellites_visible
+        self.gps_eph_m = m.eph * 0.01 if m.eph != 65535 else math.inf
+        if m.fix_type < 3 or not self.valid:
+            return
+        lat, lon, alt = m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3
+        v = self._gps_vel
+        v[0], v[1], v[2] = m.vn * 0.01, m.ve * 0.01, m.vd * 0.01
+        s = self.state
+        if self.projection is None:
+            # origin here; its altitude such that the filter's height (on the baro) stays
+            self.projection = LocalProjection(lat, lon, alt + float(s[E.E_POS + 2]))
+            E.ekf_reset_horizontal(s, 0.0, 0.0, v, self.gps_eph_m)
+            s[E.E_LAST_POS_T] = m.time_usec
+            return
+        n, e, _d = self.projection.to_ned(lat, lon, alt)
+        E.ekf_fuse_gps(s, float(m.time_usec), n, e, v, self.gps_eph_m, 0.0)
+
+    def attitude_rates(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._q, self._rates
+
+    def position_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.projection is None:
+            return self._nan3, self._vel
+        return self._pos, self._vel
+
+    def covariance(self) -> np.ndarray:
+        """The error-state covariance (15x15: attitude, velocity, position, gyro bias, accel bias)."""
+        return self.state[E.E_P : E.E_P + E.N_ERR * E.N_ERR].reshape((E.N_ERR, E.N_ERR)).copy()
+
+    def status_flags(self) -> int:
+        """ESTIMATOR_STATUS flags of the present solution."""
+        if not self.valid:
+            return 0
+        f = ESTIMATOR_ATTITUDE | ESTIMATOR_VELOCITY_VERT | ESTIMATOR_POS_VERT_ABS
+        if self.position_valid:
+            f |= ESTIMATOR_VELOCITY_HORIZ | ESTIMATOR_POS_HORIZ_REL | ESTIMATOR_POS_HORIZ_ABS
+        elif self.projection is None:
+            f |= ESTIMATOR_CONST_POS_MODE
+        if self.state[E.E_TEST + E.CH_POS] > 1.0:
+            f |= ESTIMATOR_GPS_GLITCH
+        if self.gyro_stuck:
+            f |= ESTIMATOR_ACCEL_ERROR  # closest flag MAVLink has for an IMU fault
+        return f
+
+    def estimate(self) -> Estimate:
+        if not self.valid:
+            return Estimate()
+        pos, vel = self.position_velocity()
+        lat = lon = alt = math.nan
+        if self.projection is not None:
+            lat, lon, alt = self.projection.to_geodetic(float(pos[0]), float(pos[1]), float(pos[2]))
+        return Estimate(
+            valid=True,
+            time_us=self.time_us,
+            position_ned_m=(float(pos[0]), float(pos[1]), float(pos[2])),
+            velocity_ned_m_s=(float(vel[0]), float(vel[1]), float(vel[2])),
+            lat_deg=lat,
+            lon_deg=lon,
+            alt_amsl_m=alt,
+            quaternion_wxyz=tuple(float(v) for v in self._q),
+            rates_frd_rad_s=tuple(float(v) for v in self._rates),
+        )
+
+
+def make_estimator(name: str) -> GroundTruthEstimator | EkfEstimator:
+    """The estimator called ``name`` (one of :data:`ESTIMATORS`)."""
+    if name == "ekf":
+        return EkfEstimator()
+    if name == "truth":
+        return GroundTruthEstimator()
+    raise ValueError(f"estimator = {name!r}: must be one of {', '.join(ESTIMATORS)}")

@@ -1,0 +1,579 @@
+"""A 15-state error-state EKF on the IMU, baro, magnetometer and GPS (in the spirit of PX4's EKF2).
+
+Nominal state: attitude quaternion q (w,x,y,z, body FRD -> NED), NED velocity [m/s], NED position
+[m] about the origin, gyro bias [rad/s] and accelerometer bias [m/s^2] (FRD). Error state (15):
+body-frame attitude error dθ (q_true = q ⊗ [1, dθ/2]), dv, dp, dbg, dba; its covariance P.
+
+- Prediction at every IMU reading (HIL_SENSOR with the accel+gyro bits of ``fields_updated``):
+  strapdown on the bias-corrected readings, covariance through the linearised error dynamics.
+- Fusion, one scalar at a time (no matrix inverse), each behind an innovation gate: the test
+  ratio innov² / (gate² · S) must be <= 1, else the measurement is rejected and counted
+  (PX4 EKF2_*_GATE). Magnetometer (3 axes against the earth field, body frame), baro height
+  (relative to the first reading), GPS N/E position and N/E/D velocity. Before the GPS origin is
+  set, a fake N/E position of 0 (PX4's "fake position" while not aiding) bounds the drift.
+- Initial alignment: tilt from the mean accelerometer, heading from the mean magnetometer
+  against the earth field, over the first ``ALIGN_SAMPLES`` IMU readings.
+- Health: test ratios, rejection counts, a stuck-gyro detector (bit-identical readings of a noisy
+  sensor), vibration metrics (high-pass accelerometer and gyro RMS as PX4's VIBRATION reports).
+
+Everything is one flat float64 array (``EKF_LAYOUT``) so the compiled control ticks of
+``sitl.embedded`` can run it; the Python side is ``sitl.autopilot.estimator.EkfEstimator``.
+Noise values are PX4 EKF2 defaults (EKF2_GYR_NOISE, EKF2_ACC_NOISE, EKF2_GYR_B_NOISE,
+EKF2_ACC_B_NOISE, EKF2_BARO_NOISE, EKF2_MAG_NOISE, EKF2_GPS_P_NOISE, EKF2_GPS_V_NOISE) and gates
+(EKF2_MAG_GATE 3, EKF2_BARO_GATE 5, EKF2_GPS_P_GATE 5, EKF2_GPS_V_GATE 5), held in the array
+(``E_NOISE``) so a caller can scale them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from common.jit import njit
+from common.layout import Layout
+
+N_ERR = 15  # error-state size
+ALIGN_SAMPLES = 25  # IMU readings averaged for the initial alignment (0.1 s at 250 Hz)
+GRAVITY = 9.80665  # [m/s^2]
+STUCK_SAMPLES = 50  # identical gyro readings in a row that mean a stuck sensor (0.2 s at 250 Hz)
+
+# error-state offsets
+DTH, DV, DP, DBG, DBA = 0, 3, 6, 9, 12
+
+# noise table order (E_NOISE + i)
+(
+    NZ_GYRO,
+    NZ_ACCEL,
+    NZ_GYRO_BIAS,
+    NZ_ACCEL_BIAS,
+    NZ_BARO,
+    NZ_MAG,
+    NZ_GPS_POS,
+    NZ_GPS_VEL,
+    NZ_GATE_MAG,
+    NZ_GATE_BARO,
+    NZ_GATE_POS,
+    NZ_GATE_VEL,
+) = range(12)
+DEFAULT_NOISE = (
+    0.015,  # EKF2_GYR_NOISE [rad/s]
+    0.35,  # EKF2_ACC_NOISE [m/s^2]
+    0.001,  # EKF2_GYR_B_NOISE [rad/s^2]
+    0.003,  # EKF2_ACC_B_NOISE [m/s^3]
+    3.5,  # EKF2_BARO_NOISE [m]
+    0.05,  # EKF2_MAG_NOISE [gauss]
+    0.5,  # EKF2_GPS_P_NOISE [m] (floor of the reported eph)
+    0.3,  # EKF2_GPS_V_NOISE [m/s]
+    3.0,  # EKF2_MAG_GATE [sigma]
+    5.0,  # EKF2_BARO_GATE
+    5.0,  # EKF2_GPS_P_GATE
+    5.0,  # EKF2_GPS_V_GATE
+)
+
+# innovation channels (test ratio, rejection and fusion counts)
+CH_MAG, CH_BARO, CH_POS, CH_VEL = 0, 1, 2, 3
+N_CH = 4
+
+EKF_LAYOUT = Layout(
+    (
+        ("q", 4, "-"),
+        ("vel", 3, "m/s"),
+        ("pos", 3, "m"),
+        ("gyro_bias", 3, "rad/s"),
+        ("accel_bias", 3, "m/s^2"),
+        ("cov", N_ERR * N_ERR, "mixed"),
+        ("rates", 3, "rad/s"),  # bias-corrected gyro of the last IMU reading (control input)
+        ("accel", 3, "m/s^2"),  # bias-corrected specific force of the last IMU reading
+        ("last_t", 1, "us"),
+        ("aligned", 1, "-"),
+        ("n_align", 1, "-"),
+        ("align_accel", 3, "m/s^2"),
+        ("align_mag", 3, "gauss"),
+        ("mag_earth", 3, "gauss"),  # NED earth field (0: take it from the alignment)
+        ("mag_earth_known", 1, "-"),
+        ("baro_ref", 1, "m"),
+        ("baro_ref_set", 1, "-"),
+        ("origin_set", 1, "-"),
+        ("last_pos_fuse_t", 1, "us"),  # last accepted GPS position
+        ("last_vel_fuse_t", 1, "us"),
+        ("test_ratio", N_CH, "-"),  # last (largest component's) test ratio per channel
+        ("rejected", N_CH, "-"),
+        ("fused", N_CH, "-"),
+        ("gyro_prev", 3, "rad/s"),
+        ("gyro_same", 1, "-"),
+        ("gyro_stuck", 1, "-"),
+        ("accel_lp", 3, "m/s^2"),  # low-pass of the accelerometer (vibration metric)
+        ("vibe", 3, "m/s^2"),  # RMS of accel minus its low-pass, each axis (VIBRATION)
+        ("gyro_vibe", 1, "rad/s"),
+        ("gyro_lp", 3, "rad/s"),
+        ("noise", len(DEFAULT_NOISE), "mixed"),
+        ("pos_drift", 1, "m"),  # horizontal speed estimate while landed (GPS drift check)
+    )
+)
+E_Q = EKF_LAYOUT["q"]
+E_VEL = EKF_LAYOUT["vel"]
+E_POS = EKF_LAYOUT["pos"]
+E_BG = EKF_LAYOUT["gyro_bias"]
+E_BA = EKF_LAYOUT["accel_bias"]
+E_P = EKF_LAYOUT["cov"]
+E_RATES = EKF_LAYOUT["rates"]
+E_ACCEL = EKF_LAYOUT["accel"]
+E_LAST_T = EKF_LAYOUT["last_t"]
+E_ALIGNED = EKF_LAYOUT["aligned"]
+E_N_ALIGN = EKF_LAYOUT["n_align"]
+E_ALIGN_ACC = EKF_LAYOUT["align_accel"]
+E_ALIGN_MAG = EKF_LAYOUT["align_mag"]
+E_MAG_EARTH = EKF_LAYOUT["mag_earth"]
+E_MAG_EARTH_KNOWN = EKF_LAYOUT["mag_earth_known"]
+E_BARO_REF = EKF_LAYOUT["baro_ref"]
+E_BARO_REF_SET = EKF_LAYOUT["baro_ref_set"]
+E_ORIGIN_SET = EKF_LAYOUT["origin_set"]
+E_LAST_POS_T = EKF_LAYOUT["last_pos_fuse_t"]
+E_LAST_VEL_T = EKF_LAYOUT["last_vel_fuse_t"]
+E_TEST = EKF_LAYOUT["test_ratio"]
+E_REJ = EKF_LAYOUT["rejected"]
+E_FUSED = EKF_LAYOUT["fused"]
+E_GYRO_PREV = EKF_LAYOUT["gyro_prev"]
+E_GYRO_SAME = EKF_LAYOUT["gyro_same"]
+E_GYRO_STUCK = EKF_LAYOUT["gyro_stuck"]
+E_ACC_LP = EKF_LAYOUT["accel_lp"]
+E_VIBE = EKF_LAYOUT["vibe"]
+E_GYRO_VIBE = EKF_LAYOUT["gyro_vibe"]
+E_GYRO_LP = EKF_LAYOUT["gyro_lp"]
+E_NOISE = EKF_LAYOUT["noise"]
+E_SIZE = EKF_LAYOUT.size
+
+# HIL_SENSOR array record (what the filter reads of HIL_SENSOR), built by sitl.messages callers
+HS_LAYOUT = Layout(
+    (
+        ("time_usec", 1, "us"),
+        ("accel", 3, "m/s^2, FRD"),
+        ("gyro", 3, "rad/s, FRD"),
+        ("mag", 3, "gauss, FRD"),
+        ("pressure_alt", 1, "m"),
+        ("fields_updated", 1, "HIL_SENSOR_UPDATED_FLAGS"),
+    )
+)
+HS_TIME = HS_LAYOUT["time_usec"]
+HS_ACCEL = HS_LAYOUT["accel"]
+HS_GYRO = HS_LAYOUT["gyro"]
+HS_MAG = HS_LAYOUT["mag"]
+HS_PRESSURE_ALT = HS_LAYOUT["pressure_alt"]
+HS_FIELDS = HS_LAYOUT["fields_updated"]
+HS_SIZE = HS_LAYOUT.size
+
+HIL_ACCEL_GYRO = 0x3F  # HIL_SENSOR_UPDATED_FLAGS XACC..ZGYRO
+HIL_MAG = 0x1C0
+HIL_BARO = 0x1A00
+
+# initial standard deviations of the error state
+_INIT_SIGMA_ATT = 0.3  # [rad] (PX4 EKF2 initial tilt/yaw uncertainty order)
+_INIT_SIGMA_VEL = 0.5  # [m/s]
+_INIT_SIGMA_POS = 0.5  # [m]
+_INIT_SIGMA_BG = 0.01  # [rad/s]
+_INIT_SIGMA_BA = 0.2  # [m/s^2]
+_FAKE_POS_SIGMA = 0.5  # [m] fake position while not aiding (PX4)
+_VIBE_TAU_S = 0.1  # [s] low-pass of the vibration metrics
+
+
+def new_state() -> np.ndarray:
+    """A fresh filter array (not aligned; default noise)."""
+    e = np.zeros(E_SIZE)
+    e[E_Q] = 1.0
+    e[E_NOISE : E_NOISE + len(DEFAULT_NOISE)] = DEFAULT_NOISE
+    e[E_LAST_T] = -1.0
+    reset_covariance(e)
+    return e
+
+
+@njit
+def reset_covariance(e: np.ndarray) -> None:
+    """The initial diagonal covariance."""
+    for i in range(N_ERR * N_ERR):
+        e[E_P + i] = 0.0
+    for i in range(3):
+        _pset(e, DTH + i, DTH + i, _INIT_SIGMA_ATT**2)
+        _pset(e, DV + i, DV + i, _INIT_SIGMA_VEL**2)
+        _pset(e, DP + i, DP + i, _INIT_SIGMA_POS**2)
+        _pset(e, DBG + i, DBG + i, _INIT_SIGMA_BG**2)
+        _pset(e, DBA + i, DBA + i, _INIT_SIGMA_BA**2)
+
+
+@njit
+def _pget(e: np.ndarray, i: int, j: int) -> float:
+    return e[E_P + i * N_ERR + j]
+
+
+@njit
+def _pset(e: np.ndarray, i: int, j: int, v: float) -> None:
+    e[E_P + i * N_ERR + j] = v
+
+
+@njit
+def _rot(e: np.ndarray, r: np.ndarray) -> None:
+    """Rotation matrix body -> NED of the filter's quaternion into ``r`` (3x3)."""
+    w, x, y, z = e[E_Q], e[E_Q + 1], e[E_Q + 2], e[E_Q + 3]
+    r[0, 0] = 1 - 2 * (y * y + z * z)
+    r[0, 1] = 2 * (x * y - w * z)
+    r[0, 2] = 2 * (x * z + w * y)
+    r[1, 0] = 2 * (x * y + w * z)
+    r[1, 1] = 1 - 2 * (x * x + z * z)
+    r[1, 2] = 2 * (y * z - w * x)
+    r[2, 0] = 2 * (x * z - w * y)
+    r[2, 1] = 2 * (y * z + w * x)
+    r[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@njit
+def _rotate_q(e: np.ndarray, ax: float, ay: float, az: float) -> None:
+    """q <- q ⊗ exp([ax, ay, az]) (a body-frame rotation vector [rad]), normalised."""
+    ang = math.sqrt(ax * ax + ay * ay + az * az)
+    if ang > 1e-12:
+        s = math.sin(0.5 * ang) / ang
+        dw, dx, dy, dz = math.cos(0.5 * ang), ax * s, ay * s, az * s
+    else:
+        dw, dx, dy, dz = 1.0, 0.5 * ax, 0.5 * ay, 0.5 * az
+    w, x, y, z = e[E_Q], e[E_Q + 1], e[E_Q + 2], e[E_Q + 3]
+    nw = w * dw - x * dx - y * dy - z * dz
+    nx = w * dx + x * dw + y * dz - z * dy
+    ny = w * dy - x * dz + y * dw + z * dx
+    nz = w * dz + x * dy - y * dx + z * dw
+    n = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    if nw < 0.0:
+        n = -n
+    e[E_Q], e[E_Q + 1], e[E_Q + 2], e[E_Q + 3] = nw / n, nx / n, ny / n, nz / n
+
+
+@njit
+def _align(e: np.ndarray) -> None:
+    """Attitude from the averaged accelerometer (tilt) and magnetometer (heading)."""
+    n = e[E_N_ALIGN]
+    fx, fy, fz = e[E_ALIGN_ACC] / n, e[E_ALIGN_ACC + 1] / n, e[E_ALIGN_ACC + 2] / n
+    mx, my, mz = e[E_ALIGN_MAG] / n, e[E_ALIGN_MAG + 1] / n, e[E_ALIGN_MAG + 2] / n
+    # at rest the specific force is -g in body axes: roll and pitch from its direction
+    roll = math.atan2(-fy, -fz)
+    pitch = math.atan2(fx, math.sqrt(fy * fy + fz * fz))
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    # magnetometer levelled (body -> a frame with yaw 0)
+    hx = mx * cp + my * sr * sp + mz * cr * sp
+    hy = my * cr - mz * sr
+    decl = 0.0
+    if e[E_MAG_EARTH_KNOWN] > 0.5:
+        decl = math.atan2(e[E_MAG_EARTH + 1], e[E_MAG_EARTH])
+    yaw = math.atan2(-hy, hx) + decl
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    c_r, s_r = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    c_p, s_p = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    e[E_Q] = c_r * c_p * cy + s_r * s_p * sy
+    e[E_Q + 1] = s_r * c_p * cy - c_r * s_p * sy
+    e[E_Q + 2] = c_r * s_p * cy + s_r * c_p * sy
+    e[E_Q + 3] = c_r * c_p * sy - s_r * s_p * cy
+    if e[E_MAG_EARTH_KNOWN] < 0.5:
+        # earth field: the reading rotated to NED with this attitude (heading = magnetic north)
+        r = np.empty((3, 3))
+        _rot(e, r)
+        for i in range(3):
+            e[E_MAG_EARTH + i] = r[i, 0] * mx + r[i, 1] * my + r[i, 2] * mz
+        e[E_MAG_EARTH_KNOWN] = 1.0
+    e[E_ALIGNED] = 1.0
+
+
+@njit
+def set_attitude(e: np.ndarray, q: np.ndarray, sigma_rad: float) -> None:
+    """Force the attitude with an uncertainty [rad] per axis (skips the alignment; for tests of the
+    convergence from a wrong attitude)."""
+    for i in range(4):
+        e[E_Q + i] = q[i]
+    for i in range(3):
+        for j in range(N_ERR):
+            _pset(e, DTH + i, j, 0.0)
+            _pset(e, j, DTH + i, 0.0)
+        _pset(e, DTH + i, DTH + i, sigma_rad * sigma_rad)
+    e[E_ALIGNED] = 1.0
+
+
+@njit
+def _predict(e: np.ndarray, g: np.ndarray, f: np.ndarray, dt: float) -> None:
+    """Strapdown and covariance prediction over ``dt`` [s] with gyro ``g`` and specific force ``f``."""
+    r = np.empty((3, 3))
+    _rot(e, r)
+    wx, wy, wz = g[0] - e[E_BG], g[1] - e[E_BG + 1], g[2] - e[E_BG + 2]
+    ax, ay, az = f[0] - e[E_BA], f[1] - e[E_BA + 1], f[2] - e[E_BA + 2]
+    e[E_RATES], e[E_RATES + 1], e[E_RATES + 2] = wx, wy, wz
+    e[E_ACCEL], e[E_ACCEL + 1], e[E_ACCEL + 2] = ax, ay, az
+    an = np.empty(3)
+    for i in range(3):
+        an[i] = r[i, 0] * ax + r[i, 1] * ay + r[i, 2] * az
+    an[2] += GRAVITY
+    for i in range(3):
+        e[E_POS + i] += e[E_VEL + i] * dt + 0.5 * an[i] * dt * dt
+        e[E_VEL + i] += an[i] * dt
+    _rotate_q(e, wx * dt, wy * dt, wz * dt)
+    # error dynamics F = I + A dt:
+    #   dθ' = -[w]x dθ - dbg ; dv' = -R [a]x dθ - R dba ; dp' = dv
+    fm = np.zeros((N_ERR, N_ERR))
+    for i in range(N_ERR):
+        fm[i, i] = 1.0
+    fm[0, 1], fm[0, 2] = wz * dt, -wy * dt
+    fm[1, 0], fm[1, 2] = -wz * dt, wx * dt
+    fm[2, 0], fm[2, 1] = wy * dt, -wx * dt
+    for i in range(3):
+        fm[DTH + i, DBG + i] = -dt
+        fm[DP + i, DV + i] = dt
+    # R [a]x, with [a]x = [[0,-az,ay],[az,0,-ax],[-ay,ax,0]]
+    for i in range(3):
+        ra0 = r[i, 1] * az - r[i, 2] * ay
+        ra1 = -r[i, 0] * az + r[i, 2] * ax
+        ra2 = r[i, 0] * ay - r[i, 1] * ax
+        fm[DV + i, DTH] = -ra0 * dt
+        fm[DV + i, DTH + 1] = -ra1 * dt
+        fm[DV + i, DTH + 2] = -ra2 * dt
+        for j in range(3):
+            fm[DV + i, DBA + j] = -r[i, j] * dt
+    p = e[E_P : E_P + N_ERR * N_ERR].reshape((N_ERR, N_ERR))
+    # F P F^T, skipping the zeros of F (row i of F has few non-zeros)
+    fp = np.zeros((N_ERR, N_ERR))
+    for i in range(N_ERR):
+        for k in range(N_ERR):
+            fik = fm[i, k]
+            if fik != 0.0:
+                for j in range(N_ERR):
+                    fp[i, j] += fik * p[k, j]
+    nz = E_NOISE
+    qg = (e[nz + NZ_GYRO] ** 2) * dt * dt
+    qa = (e[nz + NZ_ACCEL] ** 2) * dt * dt
+    qbg = (e[nz + NZ_GYRO_BIAS] * dt) ** 2
+    qba = (e[nz + NZ_ACCEL_BIAS] * dt) ** 2
+    for i in range(N_ERR):
+        for j in range(i, N_ERR):
+            s = 0.0
+            for k in range(N_ERR):
+                fjk = fm[j, k]
+                if fjk != 0.0:
+                    s += fp[i, k] * fjk
+            p[i, j] = s
+            p[j, i] = s
+    for i in range(3):
+        p[DTH + i, DTH + i] += qg
+        p[DV + i, DV + i] += qa
+        p[DBG + i, DBG + i] += qbg
+        p[DBA + i, DBA + i] += qba
+
+
+@njit
+def _fuse(e: np.ndarray, h: np.ndarray, innov: float, var: float, gate: float, ch: int) -> float:
+    """One scalar measurement with row ``h`` (15), innovation, noise variance; gated.
+
+    Returns the test ratio (> 1: rejected and counted on channel ``ch``).
+    """
+    p = e[E_P : E_P + N_ERR * N_ERR].reshape((N_ERR, N_ERR))
+    ph = np.zeros(N_ERR)
+    for j in range(N_ERR):
+        hj = h[j]
+        if hj != 0.0:
+            for i in range(N_ERR):
+                ph[i] += p[i, j] * hj
+    s = var
+    for i in range(N_ERR):
+        s += h[i] * ph[i]
+    ratio = innov * innov / (gate * gate * s)
+    if ratio > e[E_TEST + ch]:
+        e[E_TEST + ch] = ratio
+    if ratio > 1.0 or not math.isfinite(ratio):
+        e[E_REJ + ch] += 1.0
+        return ratio
+    e[E_FUSED + ch] += 1.0
+    k = ph / s
+    for i in range(N_ERR):
+        for j in range(i, N_ERR):
+            v = p[i, j] - k[i] * ph[j]
+            p[i, j] = v
+            p[j, i] = v
+    for i in range(N_ERR):
+        if p[i, i] < 1e-12:
+            p[i, i] = 1e-12
+    dx = k * innov
+    _rotate_q(e, dx[DTH], dx[DTH + 1], dx[DTH + 2])
+    for i in range(3):
+        e[E_VEL + i] += dx[DV + i]
+        e[E_POS + i] += dx[DP + i]
+        e[E_BG + i] += dx[DBG + i]
+        e[E_BA + i] += dx[DBA + i]
+    return ratio
+
+
+@njit
+def _fuse_mag(e: np.ndarray, m: np.ndarray) -> None:
+    r = np.empty((3, 3))
+    _rot(e, r)
+    bn, be, bd = e[E_MAG_EARTH], e[E_MAG_EARTH + 1], e[E_MAG_EARTH + 2]
+    var = e[E_NOISE + NZ_MAG] ** 2
+    gate = e[E_NOISE + NZ_GATE_MAG]
+    e[E_TEST + CH_MAG] = 0.0
+    h = np.zeros(N_ERR)
+    for axis in range(3):
+        _rot(e, r)
+        mb = np.empty(3)  # predicted body field R^T m_n
+        for i in range(3):
+            mb[i] = r[0, i] * bn + r[1, i] * be + r[2, i] * bd
+        # d(mb)/d(dθ) = [mb]x
+        h[:] = 0.0
+        if axis == 0:
+            h[DTH + 1], h[DTH + 2] = -mb[2], mb[1]
+        elif axis == 1:
+            h[DTH], h[DTH + 2] = mb[2], -mb[0]
+        else:
+            h[DTH], h[DTH + 1] = -mb[1], mb[0]
+        _fuse(e, h, m[axis] - mb[axis], var, gate, CH_MAG)
+
+
+@njit
+def _fuse_height(e: np.ndarray, height_m: float, var: float, gate: float, ch: int) -> None:
+    h = np.zeros(N_ERR)
+    h[DP + 2] = -1.0
+    e[E_TEST + ch] = 0.0
+    _fuse(e, h, height_m + e[E_POS + 2], var, gate, ch)
+
+
+@njit
+def _vibration(e: np.ndarray, g: np.ndarray, f: np.ndarray, dt: float) -> None:
+    a = min(dt / _VIBE_TAU_S, 1.0)
+    gv = 0.0
+    for i in range(3):
+        e[E_ACC_LP + i] += a * (f[i] - e[E_ACC_LP + i])
+        d = f[i] - e[E_ACC_LP + i]
+        e[E_VIBE + i] = math.sqrt(max(e[E_VIBE + i] ** 2 + a * (d * d - e[E_VIBE + i] ** 2), 0.0))
+        e[E_GYRO_LP + i] += a * (g[i] - e[E_GYRO_LP + i])
+        dg = g[i] - e[E_GYRO_LP + i]
+        gv += dg * dg
+    e[E_GYRO_VIBE] = math.sqrt(max(e[E_GYRO_VIBE] ** 2 + a * (gv - e[E_GYRO_VIBE] ** 2), 0.0))
+
+
+@njit
+def ekf_sensor_step(e: np.ndarray, hs: np.ndarray) -> None:
+    """One HIL_SENSOR array record (``HS_*``): predict on a new IMU reading, fuse mag and baro."""
+    flags = int(hs[HS_FIELDS])
+    t = hs[HS_TIME]
+    g = hs[HS_GYRO : HS_GYRO + 3]
+    f = hs[HS_ACCEL : HS_ACCEL + 3]
+    if flags & HIL_ACCEL_GYRO == HIL_ACCEL_GYRO:
+        # stuck gyro: a noisy sensor never repeats its reading bit for bit
+        if g[0] == e[E_GYRO_PREV] and g[1] == e[E_GYRO_PREV + 1] and g[2] == e[E_GYRO_PREV + 2]:
+            e[E_GYRO_SAME] += 1.0
+            if e[E_GYRO_SAME] >= STUCK_SAMPLES:
+                e[E_GYRO_STUCK] = 1.0
+        else:
+            e[E_GYRO_SAME] = 0.0
+        for i in range(3):
+            e[E_GYRO_PREV + i] = g[i]
+        if e[E_ALIGNED] < 0.5:
+            for i in range(3):
+                e[E_ALIGN_ACC + i] += f[i]
+                e[E_ALIGN_MAG + i] += hs[HS_MAG + i]
+            e[E_N_ALIGN] += 1.0
+            for i in range(3):
+                e[E_RATES + i] = g[i]
+            if e[E_N_ALIGN] >= ALIGN_SAMPLES:
+                _align(e)
+            e[E_LAST_T] = t
+            if e[E_BARO_REF_SET] < 0.5 and flags & HIL_BARO:
+                e[E_BARO_REF] = hs[HS_PRESSURE_ALT]
+                e[E_BARO_REF_SET] = 1.0
+            return
+        dt = (t - e[E_LAST_T]) * 1e-6 if e[E_LAST_T] >= 0.0 else 0.0
+        e[E_LAST_T] = t
+        if 0.0 < dt < 0.1:
+            _predict(e, g, f, dt)
+            _vibration(e, g, f, dt)
+    if e[E_ALIGNED] < 0.5:
+        return
+    if flags & HIL_MAG == HIL_MAG:
+        _fuse_mag(e, hs[HS_MAG : HS_MAG + 3])
+    if flags & HIL_BARO == HIL_BARO:
+        if e[E_BARO_REF_SET] < 0.5:
+            e[E_BARO_REF] = hs[HS_PRESSURE_ALT] + e[E_POS + 2]
+            e[E_BARO_REF_SET] = 1.0
+        var = e[E_NOISE + NZ_BARO] ** 2
+        _fuse_height(e, hs[HS_PRESSURE_ALT] - e[E_BARO_REF], var, e[E_NOISE + NZ_GATE_BARO], CH_BARO)
+        if e[E_ORIGIN_SET] < 0.5:
+            _fuse_fake_position(e)
+
+
+@njit
+def _fuse_fake_position(e: np.ndarray) -> None:
+    h = np.zeros(N_ERR)
+    for axis in range(2):
+        h[:] = 0.0
+        h[DP + axis] = 1.0
+        _fuse(e, h, -e[E_POS + axis], _FAKE_POS_SIGMA**2, 1e6, CH_POS)
+
+
+@njit
+def ekf_fuse_gps(
+    e: np.ndarray,
+    t_us: float,
+    north_m: float,
+    east_m: float,
+    vel: np.ndarray,
+    eph_m: float,
+    sacc_m_s: float,
+) -> None:
+    """GPS N/E position [m] about the origin and N/E/D velocity [m/s], with accuracies [m], [m/s]."""
+    if e[E_ALIGNED] < 0.5:
+        return
+    nz = E_NOISE
+    pvar = max(eph_m, e[nz + NZ_GPS_POS]) ** 2
+    vvar = max(sacc_m_s, e[nz + NZ_GPS_VEL]) ** 2
+    # gated as a whole (PX4: the N/E position pair, the velocity triple): one bad axis rejects all
+    h = np.zeros(N_ERR)
+    vr = 0.0
+    for axis in range(3):
+        vr = max(vr, _test_ratio(e, DV + axis, vel[axis] - e[E_VEL + axis], vvar, e[nz + NZ_GATE_VEL]))
+    e[E_TEST + CH_VEL] = vr
+    if vr <= 1.0:
+        for axis in range(3):
+            h[:] = 0.0
+            h[DV + axis] = 1.0
+            _fuse(e, h, vel[axis] - e[E_VEL + axis], vvar, 1e6, CH_VEL)
+        e[E_LAST_VEL_T] = t_us
+    else:
+        e[E_REJ + CH_VEL] += 1.0
+    meas = (north_m, east_m)
+    pr = 0.0
+    for axis in range(2):
+        pr = max(pr, _test_ratio(e, DP + axis, meas[axis] - e[E_POS + axis], pvar, e[nz + NZ_GATE_POS]))
+    e[E_TEST + CH_POS] = pr
+    if pr <= 1.0:
+        for axis in range(2):
+            h[:] = 0.0
+            h[DP + axis] = 1.0
+            _fuse(e, h, meas[axis] - e[E_POS + axis], pvar, 1e6, CH_POS)
+        e[E_LAST_POS_T] = t_us
+    else:
+        e[E_REJ + CH_POS] += 1.0
+
+
+@njit
+def _test_ratio(e: np.ndarray, i: int, innov: float, var: float, gate: float) -> float:
+    """innov² / (gate² (P_ii + var)) of a measurement of error-state component ``i``."""
+    return innov * innov / (gate * gate * (_pget(e, i, i) + var))
+
+
+@njit
+def ekf_reset_horizontal(e: np.ndarray, north_m: float, east_m: float, vel: np.ndarray, eph_m: float) -> None:
+    """Reset the N/E position and the velocity to a GPS fix (at the origin's setting)."""
+    for axis in range(2):
+        e[E_POS + axis] = (north_m, east_m)[axis]
+    for axis in range(3):
+        e[E_VEL + axis] = vel[axis]
+    for i in range(N_ERR):
+        for a in (DP, DP + 1, DV, DV + 1, DV + 2):
+            _pset(e, a, i, 0.0)
+            _pset(e, i, a, 0.0)
+    v = max(eph_m, e[E_NOISE + NZ_GPS_POS]) ** 2
+    _pset(e, DP, DP, v)
+    _pset(e, DP + 1, DP + 1, v)
+    for a in range(3):
+        _pset(e, DV + a, DV + a, e[E_NOISE + NZ_GPS_VEL] ** 2)
+    e[E_ORIGIN_SET] = 1.0

@@ -1,0 +1,188 @@
+"""The error-state EKF (sitl/autopilot/ekf.py) on the simulated sensors, against the ground truth.
+
+A static vehicle (no autopilot) feeds its HIL_SENSOR / HIL_GPS records to an EkfEstimator: from a
+wrong attitude it converges; a frozen gyro is flagged; a GPS jump is rejected by the innovation gate
+and counted. A seeded flight on the EKF keeps its covariance consistent with its errors (NEES).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from sitl.autopilot import ekf as E
+from sitl.autopilot.estimator import EkfEstimator
+from sitl.embedded import EmbeddedAutopilotBackend
+from sitl.messages import build_messages
+from sitl.runner import backend_task
+from sitl.scenario import ScenarioError, scenario_from_dict
+from sitl.scheduler import Scheduler
+from sitl.simulation import Simulation
+from vehicle.sensors import SS_MAG_NED
+
+
+def _scenario(autopilot: dict | None = None, seed: int = 5) -> object:
+    d = {
+        "scenario": {"name": "ekf", "airframe": "iris", "fidelity": 4, "seed": seed, "duration_s": 60.0},
+        "initial": {"position_ned_m": [0.0, 0.0, 0.0], "on_ground": True},
+        "input": {"mode": "none", "armed": False},
+    }
+    if autopilot is not None:
+        d["autopilot"] = autopilot
+    return scenario_from_dict(d)
+
+
+def _quat_angle_err(q_est: np.ndarray, q_true: np.ndarray) -> np.ndarray:
+    """Body-frame rotation vector [rad] from the estimate to the truth (q_true = q_est ⊗ dq)."""
+    w1, x1, y1, z1 = q_est
+    w2, x2, y2, z2 = q_true
+    # conj(q_est) ⊗ q_true
+    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
+    x = w1 * x2 - x1 * w2 - y1 * z2 + z1 * y2
+    y = w1 * y2 + x1 * z2 - y1 * w2 - z1 * x2
+    z = w1 * z2 - x1 * y2 + y1 * x2 - z1 * w2
+    if w < 0:
+        w, x, y, z = -w, -x, -y, -z
+    v = np.array([x, y, z])
+    n = float(np.linalg.norm(v))
+    return v * (2.0 * math.atan2(n, w) / n) if n > 1e-12 else 2.0 * v
+
+
+def _euler_q(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+class _Static:
+    """A vehicle on the ground whose sensor records feed an EkfEstimator at 250 Hz."""
+
+    def __init__(self, seed: int = 5) -> None:
+        self.sim = Simulation(_scenario(seed=seed))
+        self.est = EkfEstimator()
+        self.est.set_earth_field(self.sim.sensors.state[SS_MAG_NED : SS_MAG_NED + 3])
+
+    def run(self, seconds: float, edit=None) -> None:
+        sim = self.sim
+        for _ in range(round(seconds * 250)):
+            sim.step(4)
+            hs, gps, _bat = build_messages(sim.sample_sensors())
+            if edit is not None:
+                hs, gps = edit(hs, gps)
+            self.est.update(sim.time_us, hs, gps, None)
+
+    def attitude_error_rad(self) -> np.ndarray:
+        return _quat_angle_err(self.est.attitude_rates()[0], self.sim.truth().quaternion_wxyz)
+
+
+def test_static_vehicle_converges_from_a_wrong_attitude():
+    v = _Static()
+    v.run(0.5)  # aligned on the accelerometer and magnetometer
+    assert v.est.valid and np.linalg.norm(v.attitude_error_rad()) < math.radians(3.0)
+    E.set_attitude(v.est.state, _euler_q(math.radians(20), math.radians(-15), math.radians(40)), 0.8)
+    assert np.linalg.norm(v.attitude_error_rad()) > math.radians(40.0)
+    v.run(20.0)
+    err = v.attitude_error_rad()
+    assert math.hypot(err[0], err[1]) < math.radians(1.0)  # tilt, from the GPS velocity / baro
+    assert abs(err[2]) < math.radians(3.0)  # heading, from the magnetometer
+    pos, vel = v.est.position_velocity()
+    assert np.linalg.norm(vel) < 0.2
+
+
+def test_stuck_gyro_is_detected():
+    v = _Static()
+    v.run(2.0)
+    assert not v.est.gyro_stuck
+    frozen = {}
+
+    def freeze(hs, gps):
+        if not frozen:
+            frozen.update(x=hs.xgyro, y=hs.ygyro, z=hs.zgyro)
+        return dataclasses.replace(hs, xgyro=frozen["x"], ygyro=frozen["y"], zgyro=frozen["z"]), gps
+
+    v.run(0.1, freeze)
+    assert not v.est.gyro_stuck  # 25 identical readings: not yet
+    v.run(0.2, freeze)
+    assert v.est.gyro_stuck
+    assert v.est.status_flags() & 2048  # ESTIMATOR_ACCEL_ERROR: an IMU fault on ESTIMATOR_STATUS
+
+
+def test_gps_jump_is_rejected_by_the_innovation_gate():
+    v = _Static()
+    v.run(10.0)
+    s = v.est.state
+    rejected0 = s[E.E_REJ + E.CH_POS]
+    jumps = [0]
+
+    def jump(hs, gps):
+        if gps is not None:
+            jumps[0] += 1
+            gps = dataclasses.replace(gps, lat=gps.lat + 4500)  # ~50 m north
+        return hs, gps
+
+    v.run(2.0, jump)
+    assert jumps[0] >= 15
+    assert s[E.E_REJ + E.CH_POS] - rejected0 == jumps[0]  # each fix rejected (N/E gated as a pair)
+    assert s[E.E_TEST + E.CH_POS] > 1.0
+    pos, _vel = v.est.position_velocity()
+    assert np.linalg.norm(pos[:2] - v.sim.truth().position_ned_m[:2]) < 1.5
+    v.run(1.0)  # back to good fixes: fused again
+    assert s[E.E_TEST + E.CH_POS] < 1.0 and v.est.position_valid
+
+
+# the EKF's noise set to the simulated sensors' (vehicle/sensors.py SensorParams defaults: white
+# noise per reading, and the slow GPS / baro / mag biases as white noise of the same size)
+MATCHED_NOISE = {E.NZ_GYRO: 0.005, E.NZ_ACCEL: 0.05, E.NZ_MAG: 0.006, E.NZ_BARO: 0.6, E.NZ_GPS_POS: 0.45}
+
+
+@pytest.mark.parametrize("matched", [False, True])
+def test_nees_of_a_seeded_flight_is_consistent(matched):
+    table = {
+        "takeoff_s": 1.0,
+        "takeoff_alt_m": 5.0,
+        "mission": [[15.0, 0.0, 5.0], [15.0, 10.0, 8.0]],
+        "estimator": "ekf",
+    }
+    sim = Simulation(_scenario(table, seed=7))
+    be = EmbeddedAutopilotBackend(sim)
+    sched = Scheduler(sim)
+    sched.every(be.rate_hz, backend_task(be, sim))
+    est = be.autopilot.estimator
+    if matched:
+        for i, v in MATCHED_NOISE.items():
+            est.state[E.E_NOISE + i] = v
+    nees = []
+    for k in range(6, 61):
+        sched.run_until(k * 500_000)
+        tr = sim.truth()
+        pos, vel = est.position_velocity()
+        err = np.concatenate(
+            [_quat_angle_err(est.attitude_rates()[0], tr.quaternion_wxyz), tr.velocity_ned_m_s - vel]
+        )
+        p = est.covariance()[:6, :6]
+        nees.append(float(err @ np.linalg.solve(p, err)))
+    assert be.autopilot.mode == (4, 4)  # flown on the EKF
+    mean = float(np.mean(nees))
+    print("mean NEES", mean, "max", max(nees))
+    # 6 degrees of freedom: a consistent filter averages ~6 (too small: pessimistic; too large:
+    # overconfident, it would reject good measurements). PX4's noise values are pessimistic here.
+    if matched:
+        assert 2.0 < mean < 12.0, nees
+    else:
+        assert mean < 12.0, nees
+
+
+def test_estimator_choice_is_checked():
+    with pytest.raises(ScenarioError, match="autopilot.estimator"):
+        _scenario({"takeoff_s": 1.0, "estimator": "kalman"})
