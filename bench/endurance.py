@@ -7,7 +7,7 @@ from takeoff until the battery failsafe has landed and disarmed it. Prints the r
 the cost of each part of one 250 Hz control step, measured in isolation on the flying vehicle.
 The machine may be shared: repeat (``--repeat``) and compare ratios, not absolute numbers.
 
-    python bench/endurance.py [--repeat 2] [--parts-only]
+    python bench/endurance.py [--repeat 2] [--parts-only] [--estimator ekf|truth]
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.machine import machine_line  # noqa: E402
 from sitl.autopilot import control as C  # noqa: E402
+from sitl.autopilot.estimator import ESTIMATORS  # noqa: E402
 from sitl.embedded import EmbeddedAutopilotBackend  # noqa: E402
 from sitl.endurance import format_report, run_endurance  # noqa: E402
 from sitl.messages import build_hil_state_quaternion, build_messages  # noqa: E402
@@ -86,6 +87,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=1, help="endurance flights to time")
     parser.add_argument("--parts-only", action="store_true", help="only the per-part breakdown")
+    parser.add_argument(
+        "--estimator",
+        choices=ESTIMATORS,
+        default=None,
+        help="[autopilot] estimator (absent: the scenario's)"
+    )
     args = parser.parse_args()
     print(machine_line())
     p = parts()
@@ -103,7 +110,10 @@ def main() -> int:
     for k in range(args.repeat):
         load = os.getloadavg()[0]
         cpu0 = time.process_time()
-        res = run_endurance(load_scenario("endurance"))
+        scenario = load_scenario("endurance")
+        if args.estimator is not None:
+            scenario.autopilot["estimator"] = args.estimator
+        res = run_endurance(scenario)
         cpu = time.process_time() - cpu0
         rtf = res.sim_time_s / res.wall_s
         print(

@@ -186,3 +186,34 @@ def test_nees_of_a_seeded_flight_is_consistent(matched):
 def test_estimator_choice_is_checked():
     with pytest.raises(ScenarioError, match="autopilot.estimator"):
         _scenario({"takeoff_s": 1.0, "estimator": "kalman"})
+
+
+def test_estimator_status_and_odometry_carry_the_filter_quality():
+    from types import SimpleNamespace
+
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    from bridges.mavlink.streams import estimator_status, odometry
+
+    v = _Static()
+    v.run(3.0)
+    est = v.est.estimate()
+    t = SimpleNamespace(time_us=v.sim.time_us, est=est, hil_gps=None)
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    st = mav.decode(bytearray(estimator_status.build(t).pack(mav)))
+    assert st.flags & mavlink2.ESTIMATOR_ATTITUDE and st.flags & mavlink2.ESTIMATOR_POS_HORIZ_ABS
+    assert 0.0 < st.mag_ratio < 1.0 and 0.0 < st.vel_ratio < 1.0  # innovations, within the gates
+    assert 0.0 < st.pos_horiz_accuracy < 2.0
+    od = mav.decode(bytearray(odometry.build(t).pack(mav)))
+    assert od.estimator_type == 5  # MAV_ESTIMATOR_TYPE_GPS_INS
+    assert 0.0 < od.pose_covariance[0] < 4.0 and 0.0 < od.pose_covariance[20] < 0.1  # x, yaw variances
+    # the gyro frozen: the IMU fault flag goes out on ESTIMATOR_STATUS
+    frozen = dataclasses.replace
+
+    def freeze(hs, gps):
+        return frozen(hs, xgyro=0.01, ygyro=0.0, zgyro=0.0), gps
+
+    v.run(0.3, freeze)
+    t.est = v.est.estimate()
+    st = mav.decode(bytearray(estimator_status.build(t).pack(mav)))
+    assert st.flags & mavlink2.ESTIMATOR_ACCEL_ERROR

@@ -196,6 +196,7 @@ ESTIMATOR_POS_VERT_AGL = 64
 ESTIMATOR_CONST_POS_MODE = 128
 ESTIMATOR_GPS_GLITCH = 1024
 ESTIMATOR_ACCEL_ERROR = 2048
+MAV_ESTIMATOR_TYPE_GPS_INS = 5
 
 # GPS position not fused for this long: horizontal position lost (PX4 COM_POS_FS_DELAY 1 s)
 POS_TIMEOUT_US = 1_000_000
@@ -319,6 +320,8 @@ class EkfEstimator:
         if not self.valid:
             return Estimate()
         pos, vel = self.position_velocity()
+        st = self.state
+        d = np.diag(self.covariance())
         lat = lon = alt = math.nan
         if self.projection is not None:
             lat, lon, alt = self.projection.to_geodetic(float(pos[0]), float(pos[1]), float(pos[2]))
@@ -332,6 +335,19 @@ class EkfEstimator:
             alt_amsl_m=alt,
             quaternion_wxyz=tuple(float(v) for v in self._q),
             rates_frd_rad_s=tuple(float(v) for v in self._rates),
+            status_flags=self.status_flags(),
+            test_ratios=(
+                float(st[E.E_TEST + E.CH_VEL]),
+                float(st[E.E_TEST + E.CH_POS]),
+                float(st[E.E_TEST + E.CH_BARO]),
+                float(st[E.E_TEST + E.CH_MAG]),
+            ),
+            pos_horiz_accuracy_m=math.sqrt(max(d[E.DP], d[E.DP + 1])),
+            pos_vert_accuracy_m=math.sqrt(d[E.DP + 2]),
+            position_var=(float(d[E.DP]), float(d[E.DP + 1]), float(d[E.DP + 2])),
+            velocity_var=(float(d[E.DV]), float(d[E.DV + 1]), float(d[E.DV + 2])),
+            attitude_var=(float(d[E.DTH]), float(d[E.DTH + 1]), float(d[E.DTH + 2])),
+            estimator_type=MAV_ESTIMATOR_TYPE_GPS_INS,
         )
 
 

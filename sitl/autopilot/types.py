@@ -164,6 +164,17 @@ class Estimate:
     alt_amsl_m: float = math.nan
     quaternion_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     rates_frd_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # its quality, for ESTIMATOR_STATUS / ODOMETRY (an estimator that has none leaves the defaults)
+    status_flags: int = -1  # ESTIMATOR_STATUS_FLAGS (-1: not reported)
+    # innovation test ratios (1 = at the gate): velocity, horizontal position, height, magnetometer
+    test_ratios: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    pos_horiz_accuracy_m: float = math.nan  # 1-sigma
+    pos_vert_accuracy_m: float = math.nan
+    # variances: position NED [m^2], velocity NED [m^2/s^2], attitude error body [rad^2]
+    position_var: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    velocity_var: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    attitude_var: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    estimator_type: int = 1  # MAV_ESTIMATOR_TYPE (1 naive: the truth pass-through; 5 GPS_INS: the EKF)
 
 
 @dataclass(slots=True)

@@ -27,8 +27,28 @@ def build(t: Any) -> Any:
     )
     v = e.velocity_ned_m_s
     vb = [sum(r[i][k] * v[i] for i in range(3)) for k in range(3)]
-    cov = [math.nan] + [0.0] * 20  # first element NaN: covariance unknown (common.xml)
+    pose_cov = [math.nan] + [0.0] * 20  # first element NaN: covariance unknown (common.xml)
+    vel_cov = list(pose_cov)
+    pv = getattr(e, "position_var", (math.nan,) * 3)
+    if math.isfinite(pv[0]):
+        # upper-right triangles of the 6x6 (x, y, z, roll, pitch, yaw) matrices: the diagonals at
+        # 0, 6, 11, 15, 18, 20; velocity: NED variances as a bound of the body-frame ones
+        pose_cov = _diag21((*pv, *e.attitude_var))
+        vmax = max(e.velocity_var)
+        vel_cov = _diag21((vmax, vmax, vmax, *e.attitude_var))
+    quality = 100 if getattr(e, "status_flags", -1) != 0 else 0
     return mavlink2.MAVLink_odometry_message(
         t.time_us, mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_BODY_FRD, *e.position_ned_m,
-        [w, x, y, z], *vb, *e.rates_frd_rad_s, cov, cov, 0, MAV_ESTIMATOR_TYPE_NAIVE, 100,
+        [w, x, y, z], *vb, *e.rates_frd_rad_s, pose_cov, vel_cov, 0,
+        getattr(e, "estimator_type", MAV_ESTIMATOR_TYPE_NAIVE), quality,
     )  # fmt: skip
+
+
+def _diag21(d: tuple[float, ...]) -> list[float]:
+    """The 21-element upper-right triangle (row-major) of a 6x6 diagonal matrix."""
+    out = [0.0] * 21
+    k = 0
+    for i in range(6):
+        out[k] = float(d[i])
+        k += 6 - i
+    return out
