@@ -383,3 +383,12 @@ def test_px4_bridge_parser_fuzzed_never_raises_and_keeps_every_valid_frame():
                 assert all(0.0 <= throttle_command(float(c), False) <= 1.0 for c in cmd.controls[:4])
         assert sp.pending() <= 4 * MAX_FRAME_LEN
     assert got >= sent * 0.95  # random bytes may swallow a frame's start, never many
+
+
+def test_get_message_interval_answer_goes_to_the_requester_only(h):
+    n0 = len(h.link.datagrams)
+    ack, out = h.command(mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL, 30)  # ATTITUDE
+    assert ack.result == ACCEPTED
+    (mi,) = of_type(out, "MESSAGE_INTERVAL")
+    assert mi.message_id == 30
+    assert all(peer == h.origin.peer for peer, _ in h.link.datagrams[n0:])  # nothing broadcast

@@ -592,6 +592,7 @@ class MavlinkEndpoint:
     def run_command(self, origin: Origin, cmd: commands.Command) -> None:
         fn = commands.COMMANDS.get(cmd.command)
         self._after_ack = []
+        self._command_origin = origin  # answers that are not the ACK go to the asker too
         if fn is None:
             result, reason = commands.UNSUPPORTED, ""
         else:
@@ -663,7 +664,12 @@ class MavlinkEndpoint:
         interval = 0 if st is None else (st.interval_us if st.interval_us > 0 else -1)
         if msg_id == 0:
             interval = round(HEARTBEAT_PERIOD_S * 1e6)
-        self.broadcast(codec.message_interval(msg_id, min(interval, 2**31 - 1)))
+        msg = codec.message_interval(msg_id, min(interval, 2**31 - 1))
+        origin = getattr(self, "_command_origin", None)
+        if origin is not None:  # to the requester, not every peer (no amplification)
+            self.reply(origin, msg)
+        else:
+            self.broadcast(msg)
         return commands.ACCEPTED, ""
 
     # --- checks at the edge (bridges/mavlink/limits.py) ---------------------------------------
