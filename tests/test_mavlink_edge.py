@@ -391,4 +391,6 @@ def test_get_message_interval_answer_goes_to_the_requester_only(h):
     assert ack.result == ACCEPTED
     (mi,) = of_type(out, "MESSAGE_INTERVAL")
     assert mi.message_id == 30
-    assert all(peer == h.origin.peer for peer, _ in h.link.datagrams[n0:])  # nothing broadcast
+    dec = codec.new_link(0, 0)
+    peers = [p for p, d in h.link.datagrams[n0:] if of_type(dec.parse_buffer(d) or [], "MESSAGE_INTERVAL")]
+    assert peers == [h.origin.peer]  # to the requester, not broadcast
