@@ -242,6 +242,11 @@ def test_arm_takeoff_mavproxy_style_then_inject_motor_failure(vehicle, gcs):
     esc = wait_for(gcs, "ESC_STATUS")
     assert esc is not None and min(esc.rpm) > 1000 and min(esc.current) > 0.5
     ack = command(gcs, mavlink2.MAV_CMD_INJECT_FAILURE, 101, 1, 2)
+    assert ack.result == mavlink2.MAV_RESULT_DENIED  # PX4: only with SYS_FAILURE_EN 1
+    assert vehicle.sim.motor_failed == [False] * 4
+    gcs.mav.param_set_send(1, 1, b"SYS_FAILURE_EN", codec.param_to_wire(1, 6), 6)
+    assert wait_for(gcs, "PARAM_VALUE", lambda m: m.param_id == "SYS_FAILURE_EN") is not None
+    ack = command(gcs, mavlink2.MAV_CMD_INJECT_FAILURE, 101, 1, 2)
     assert ack.result == mavlink2.MAV_RESULT_ACCEPTED
     assert vehicle.sim.motor_failed == [False, True, False, False]
     info = wait_for(gcs, "ESC_INFO", lambda i: i.failure_flags[1] != 0)

@@ -94,6 +94,9 @@ class MavlinkAutopilotBackend:
             self._auto_fly()
         if time_us >= self._next_endpoint_us:
             self._next_endpoint_us = time_us + self._period_us
+            esc_report = getattr(self.ap, "esc_report", None)  # ESC telemetry at 50 Hz: failure detector
+            if esc_report is not None:
+                esc_report([float(a) for a in sim.truth().esc_input_current_a])
             if self.serve:
                 self.endpoint.on_tick(time_us, sim)
             else:

@@ -707,6 +707,10 @@ class MavlinkEndpoint:
 
     def inject_failure(self, unit: int, ftype: int, instance: int) -> tuple[int, str]:
         sim = self.sim
+        params = getattr(self.ap, "params", None)
+        if params is not None and "SYS_FAILURE_EN" in params and not params.get("SYS_FAILURE_EN"):
+            # PX4 v1.16 mavlink_receiver.cpp: MAV_CMD_INJECT_FAILURE is DENIED unless SYS_FAILURE_EN
+            return commands.DENIED, "Failure injection disabled: set SYS_FAILURE_EN 1"
         if unit == FAILURE_UNIT_SYSTEM_MOTOR and ftype in (FAILURE_TYPE_OK, FAILURE_TYPE_OFF):
             if sim is None or not hasattr(sim, "set_motor_failed"):
                 return commands.UNSUPPORTED, "motor failure injection needs the simulation"

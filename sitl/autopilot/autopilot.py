@@ -60,6 +60,7 @@ from sitl.autopilot.commander import Commander
 from sitl.autopilot.config import AutopilotConfig
 from sitl.autopilot.estimator import DEFAULT_ESTIMATOR, LocalProjection, make_estimator
 from sitl.autopilot.failsafe import Failsafe
+from sitl.autopilot.failure_detector import FailureDetector
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.manual import ALTCTL, MANUAL_MODES, STABILIZED, ManualControl
 from sitl.autopilot.modes import HOLD, LAND, MISSION, OFFBOARD, READY, RTL, TAKEOFF, Mode
@@ -140,6 +141,7 @@ class Autopilot:
         self.offboard = Offboard()
         self.navigator = Navigator(self.state)
         self.manual = ManualControl(self.state)  # MANUAL_CONTROL sticks, RC / data-link loss (manual.py)
+        self.failure_detector = FailureDetector(self.state)  # motor failure from the ESC reports
         self.commander = Commander(
             self.state,
             self.failsafe_monitor,
@@ -475,6 +477,19 @@ class Autopilot:
             return CommandResult(MAV_RESULT_DENIED, "Manual control refused: non-finite stick value")
         self.manual.input(x, y, z, r)
         return ACCEPTED
+
+    def esc_report(self, currents_a: Sequence[float]) -> None:
+        """ESC telemetry: input current per motor [A] (PX4 order): the motor failure detector's input."""
+        failed = self.failure_detector.update(currents_a, self._motors.tolist())
+        if not failed:
+            return
+        self.failsafe["motor_failure"] = True
+        flying = self.state.armed and not self.state.landed
+        mode, terminate = self.failure_detector.reaction(failed, flying=flying)
+        if terminate:
+            self.commander.disarm("Disarmed (flight termination)")
+        elif mode is not None:
+            self._enter_mode(mode)
 
     def gcs_heartbeat(self) -> None:
         """A ground station's HEARTBEAT arrived (the data-link loss failsafe watches them)."""

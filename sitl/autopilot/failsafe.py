@@ -31,6 +31,7 @@ class Failsafe:
             "offboard_loss": False,
             "rc_loss": False,  # NAV_RCL_ACT taken (sitl/autopilot/manual.py)
             "datalink_loss": False,  # NAV_DLL_ACT taken
+            "motor_failure": False,  # detected from the ESC currents (failure_detector.py)
         }
         self._battery_level_acted = WARNING_NONE
 

@@ -190,6 +190,12 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef("MPC_MAN_Y_MAX", R, 150.0, 0.0, 400.0, "deg/s", "yaw rate at full yaw stick"),
     ParamDef("MPC_MAN_TILT_MAX", R, 35.0, 0.0, 90.0, "deg", "ALTCTL / STABILIZED: tilt at full stick"),
     ParamDef("MPC_MANTHR_MIN", R, 0.08, 0.0, 1.0, "norm", "STABILIZED: thrust at zero throttle stick"),
+    ParamDef("FD_ACT_EN", I, 1, 0, 1, "-", "motor failure detection from the ESC current"),
+    ParamDef("FD_ACT_MOT_THR", R, 0.2, 0.0, 1.0, "norm", "motor failure: throttle above which it is checked"),
+    ParamDef("FD_ACT_MOT_C2T", R, 2.0, 0.0, 50.0, "A", "motor failure: minimum current per unit throttle"),
+    ParamDef("FD_ACT_MOT_TOUT", I, 100, 10, 10000, "ms", "motor failure: under-current this long"),
+    ParamDef("COM_ACT_FAIL_ACT", I, 0, 0, 4, "-",
+             "motor failure action: 0 warning only, 1 hold, 2 land, 3 return, 4 terminate"),
     ParamDef("SYS_FAILURE_EN", I, 0, 0, 1, "-", "enable MAV_CMD_INJECT_FAILURE (failure injection)"),
     ParamDef(
         "GF_ACTION",
