@@ -123,6 +123,17 @@ def _vehicle_tasks(sched: Any, scenario: Any, backend: Any, log_path: str | None
     return log
 
 
+def _flight_state(backend: Any) -> Any:
+    """The taps' view of a served vehicle: armed and flight mode (``FlightState``)."""
+    from bridges.logs.columnar import FlightState
+
+    def state() -> FlightState:
+        st = backend.ap.status
+        return FlightState(bool(st.armed), str(st.mode_name))
+
+    return state
+
+
 def fly(
     scenario: Any,
     backend: Any,
@@ -142,9 +153,13 @@ def fly_vehicles(
     quiet: bool,
     stop_when_done: bool,
     log_paths: list[str | None] | None = None,
+    taps: list[Any] | None = None,
 ) -> list[Any]:
     """Fly the vehicles (one simulation and scheduler each, stepped in turn 20 ms at a time when there
     are several) until the duration, Ctrl-C, or (``stop_when_done``) every vehicle flew and disarmed.
+
+    ``taps`` (:class:`sitl.runner.Tap`, e.g. the ``--web`` rerun recorder) fly with the first
+    vehicle, told its armed state and flight mode, and are closed in the ``finally``.
 
     The links open inside the ``try``: a Ctrl-C at any moment after the simulations exist ends the
     run with its summaries, logs closed. One RunResult per vehicle, its summary with
@@ -191,6 +206,9 @@ def fly_vehicles(
     try:
         for sched, scenario, backend, path in zip(scheds, scenarios, backends, log_paths, strict=True):
             logs.append(_vehicle_tasks(sched, scenario, backend, path))
+        for tap in taps or []:
+            tap.start(backends[0].sim, _flight_state(backends[0]))
+            scheds[0].every(tap.rate_hz, tap, tap.name)
         for backend in backends:
             backend.start()
         if len(scheds) == 1:
@@ -210,6 +228,11 @@ def fly_vehicles(
         for log in logs:
             if log is not None:
                 log.close()
+        for tap in taps or []:
+            try:
+                tap.close()
+            except Exception as exc:  # one broken sink must not hide the others or the summary
+                print(f"sitl: closing {tap.name}: {exc}", file=sys.stderr)
         if not quiet:
             sys.stderr.write("\n")
     results = []

@@ -2,10 +2,10 @@
 
 * the report of a real ``sitl endurance`` run opens with no console error and no request off the
   machine, its verdict cells say what the ``--json`` summary gives, and its plots have data;
-* ``sitl run --web PORT`` serves rerun's web viewer: the page loads with no console error, the
-  3D view is drawn (the ground slab and the blue trajectory of the flight, counted in a
-  screenshot), it is drawn again after the browser closes and a new one opens, and Ctrl-C stops
-  the server (both ports free again).
+* ``sitl run --web PORT`` (a served run, and a PX4 one) serves rerun's web viewer: the page loads
+  with no console error, the 3D view is drawn (the ground slab and the blue trajectory of the
+  flight, counted in a screenshot), it is drawn again after the browser closes and a new one
+  opens, and Ctrl-C stops the server (both ports free again).
 
 ``SITL_SCREENSHOT_DIR=docs pytest tests/test_browser.py`` also saves the screenshots the README
 shows (docs/web-view.png, docs/flight-report.png).
@@ -143,10 +143,14 @@ def _wait_drawn(page, timeout_s: float, save: Path | None = None) -> tuple[int, 
 
 
 def test_live_view_in_chromium_survives_a_closed_browser(tmp_path):
+    """A served run (MAVLink to a free UDP port, 4x real time) of ``hold``: take off, hold 5 m."""
+    from mavlink_util import free_udp_port
+
     port = _free_port_pair()
     err = tmp_path / "stderr.txt"
-    cmd = [sys.executable, "-m", "sitl", "run", "hold", "--no-serve", "--duration", "12", "--quiet",
-           "--web", str(port), "--json", str(tmp_path / "s.json")]  # fmt: skip
+    cmd = [sys.executable, "-m", "sitl", "run", "hold", "--mavlink", f"udpout://127.0.0.1:{free_udp_port()}",
+           "--speedup", "4", "--duration", "8", "--quiet", "--web", str(port), "--report",
+           str(tmp_path / "served.html")]  # fmt: skip
     with err.open("wb") as ef:
         proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=ef, start_new_session=True)
     try:
@@ -169,6 +173,7 @@ def test_live_view_in_chromium_survives_a_closed_browser(tmp_path):
         assert proc.poll() is None  # still serving with no browser
         proc.send_signal(signal.SIGINT)
         assert proc.wait(30) == 0
+        assert 'data-plot="altitude"' in (tmp_path / "served.html").read_text(encoding="utf-8")
     finally:
         if proc.poll() is None:
             proc.kill()

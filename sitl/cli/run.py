@@ -123,10 +123,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.scenario is None:
         args.scenario = _default_scenario(args)
     if wants_serve(args):
-        if getattr(args, "web", None) is not None or getattr(args, "report", None):
-            print("sitl: --web and --report work on headless runs for now (add --no-serve)", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        return serve(args)
+        return _serve_with_browser_outputs(args)
 
     overrides = scenario_overrides(args)
     px4 = getattr(args, "autopilot", None) == "px4"
@@ -259,8 +256,46 @@ def served_scenario(args: argparse.Namespace, duration_s: float) -> Any:
     return ground_scenario(name, getattr(args, "duration", None) or duration_s, overrides)
 
 
-def serve(args: argparse.Namespace) -> int:
-    """``sitl run`` with MAVLink: real time (or ``--speedup N``), live status, until Ctrl-C."""
+def _serve_with_browser_outputs(args: argparse.Namespace) -> int:
+    """A served run with ``--web`` (vehicle 1 streamed to the web viewer) and ``--report``."""
+    from bridges.web import WebViewerError
+
+    if (getattr(args, "web", None) is not None) and (getattr(args, "vehicles", 1) or 1) > 1:
+        print("sitl: --web: one viewer stream per run; with --vehicles use --rerun PATH.rrd", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    web = None
+    try:
+        web = start_web(getattr(args, "web", None))
+        taps = []
+        if web is not None:  # the web viewer's recorder (also writes --rerun PATH when given)
+            from bridges.rerun import RerunRecorder
+
+            live = web_live_url(args, web)
+            taps.append(RerunRecorder(getattr(args, "rerun", None), live=live, rate_hz=args.rerun_rate))
+    except WebViewerError as exc:
+        if web is not None:
+            web.close()
+        print(f"sitl: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    report_log = ReportLog(getattr(args, "report", None), getattr(args, "log", None))
+    try:
+        return serve(args, taps=taps, web=web, report_log=report_log)
+    finally:
+        report_log.cleanup()
+        if web is not None:
+            web.close()
+
+
+def serve(
+    args: argparse.Namespace,
+    taps: list[Any] | None = None,
+    web: Any = None,
+    report_log: ReportLog | None = None,
+) -> int:
+    """``sitl run`` with MAVLink: real time (or ``--speedup N``), live status, until Ctrl-C.
+
+    ``taps`` fly with vehicle 1 (the ``--web`` recorder); ``report_log`` gives vehicle 1's log
+    for ``--report``; ``web`` is kept serving after a run that ended by itself."""
     from bridges.mavlink.backend import MavlinkAutopilotBackend, autopilot_for, scale_link_timeouts
     from bridges.mavlink.cli import mission_items, signing_key, vehicle_urls
     from bridges.mavlink.mission_files import MissionFileError
@@ -307,12 +342,13 @@ def serve(args: argparse.Namespace) -> int:
         backends.append(backend)
         print(f"sitl: vehicle sysid {1 + n + i} on {', '.join(backend.endpoint.urls)} at {speed:g}x real "
               "time (Ctrl-C to stop)", file=sys.stderr)  # fmt: skip
-    log_paths = [vehicle_log_path(getattr(args, "log", None), b.endpoint.sysid, count) for b in backends]
+    log_arg = report_log.path if report_log is not None else getattr(args, "log", None)
+    log_paths = [vehicle_log_path(log_arg, b.endpoint.sysid, count) for b in backends]
     for b, path in zip(backends, log_paths, strict=True):  # LOG_REQUEST_LIST/DATA serve this run's logs
         b.endpoint.log_files = [p for p in (path, getattr(args, "tlog", None)) if p]
     try:
         results = fly_vehicles(scenarios, backends, speed, bool(getattr(args, "quiet", False)),
-                               stop_when_done=False, log_paths=log_paths)  # fmt: skip
+                               stop_when_done=False, log_paths=log_paths, taps=taps)  # fmt: skip
     finally:
         close_tlog(tlog)
     docs = [
@@ -324,7 +360,14 @@ def serve(args: argparse.Namespace) -> int:
     for sc, r, b in zip(scenarios, results, backends, strict=True):
         if count > 1:
             print(f"vehicle       sysid {b.endpoint.sysid}")
+        if getattr(args, "log", None) is None:
+            r.log_path = None  # the report's temporary log is no output of the run
         print(format_summary(sc, r))
+    print_tap_lines(taps or [])
+    if report_log is not None:
+        events = [[t * 1e-6, sev, text] for t, sev, text in backends[0].events]
+        write_run_report(report_log.report, docs[0], log_paths[0], command_line(args), events=events)
+    linger(web, results[0].interrupted)
     return EXIT_INTERRUPTED if results[0].interrupted else 0
 
 
