@@ -313,6 +313,9 @@ TICKS_PYTHON = 1  # at a tick that needs Python: sensed, its HIL_STATE_QUATERNIO
 TICKS_STOPPED = 2  # before sensing a tick (noise block short, time went backwards): physics at that tick
 
 
+# numba's on-disk cache keys control_ticks on this file only: a change of a compiled callee in
+# another file (ekf_sensor_step, control_step, sense_state, step_many) is not seen by a cached
+# control_ticks until this file changes too or sitl/__pycache__/embedded.*.nbi is removed
 @njit
 def control_ticks(
     n: int,

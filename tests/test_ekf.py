@@ -217,3 +217,65 @@ def test_estimator_status_and_odometry_carry_the_filter_quality():
     t.est = v.est.estimate()
     st = mav.decode(bytearray(estimator_status.build(t).pack(mav)))
     assert st.flags & mavlink2.ESTIMATOR_ACCEL_ERROR
+
+
+def _mission_on_ekf(seed: int = 11):
+    table = {
+        "takeoff_s": 1.0,
+        "takeoff_alt_m": 6.0,
+        "mission": [[30.0, 0.0, 6.0], [30.0, 30.0, 6.0], [0.0, 30.0, 6.0]],
+        "estimator": "ekf",
+    }
+    sim = Simulation(_scenario(table, seed=seed))
+    be = EmbeddedAutopilotBackend(sim)
+    sched = Scheduler(sim)
+    sched.every(be.rate_hz, backend_task(be, sim))
+    return sim, be, sched
+
+
+def test_gps_outage_mid_mission_holds_altitude_then_lands():
+    sim, be, sched = _mission_on_ekf()
+    ap = be.autopilot
+    est = ap.estimator
+    sched.run_until(8_000_000)
+    assert ap.mode == (4, 4) and not ap.failsafe.get("position_loss")
+    gps = est._gps
+    est._gps = lambda _m: None  # the receiver goes silent (no HIL_GPS reaches the filter)
+    sched.run_until(9_500_000)  # COM_POS_FS_DELAY 1 s later: altitude only
+    texts = [e[2] for e in be.events]
+    assert "Failsafe: position lost, holding altitude then landing" in texts
+    assert ap.failsafe["position_loss"] and ap.mode == (4, 3)  # HOLD, altitude only
+    alt = -sim.truth().position_ned_m[2]
+    sched.run_until(12_000_000)
+    assert abs(-sim.truth().position_ned_m[2] - alt) < 1.0  # altitude held
+    sched.run_until(14_000_000)
+    assert ap.mode == (4, 6) and "Failsafe: position lost, landing" in [e[2] for e in be.events]
+    sched.run_until(40_000_000)
+    assert not ap.armed and sim.truth().on_ground
+    assert not est.position_valid
+    # the receiver back: after the long outage the filter resets onto its fix
+    est._gps = gps
+    sched.run_until(42_000_000)
+    assert est.position_valid and not ap.failsafe["position_loss"]  # over since the disarm
+    pos, _vel = est.position_velocity()
+    assert np.linalg.norm(pos[:2] - sim.truth().position_ned_m[:2]) < 2.0
+
+
+def test_prearm_checks_of_the_estimate():
+    v = _Static()
+    v.run(0.05)
+    assert "not converged" in v.est.prearm_failure()  # not aligned yet / no GPS
+    v.run(3.0)
+    assert v.est.prearm_failure() == ""
+
+    def drifting(hs, gps):  # a receiver whose fix walks off at 0.5 m/s
+        if gps is not None:
+            gps = dataclasses.replace(gps, lat=gps.lat + round((gps.time_usec - 3e6) * 0.5e-6 * 90))
+        return hs, gps
+
+    v.run(5.0, drifting)
+    assert "GPS horizontal drift" in v.est.prearm_failure()
+    w = _Static()
+    w.run(3.0)
+    w.run(0.2, lambda hs, gps: (dataclasses.replace(hs, xmag=hs.xmag + 0.6), gps))
+    assert "mag inconsistent" in w.est.prearm_failure()

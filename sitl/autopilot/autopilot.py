@@ -67,6 +67,7 @@ from sitl.autopilot.modes import HOLD, LAND, MISSION, OFFBOARD, READY, RTL, TAKE
 from sitl.autopilot.navigator import Navigator
 from sitl.autopilot.offboard import Offboard
 from sitl.autopilot.params import ParameterStore
+from sitl.autopilot.position_loss import PositionLossFailsafe
 from sitl.autopilot.state import FlightState, Setpoint
 from sitl.autopilot.types import (
     ACCEPTED,
@@ -138,6 +139,8 @@ class Autopilot:
         self.land_detector = LandDetector(self.state)
         self.failsafe_monitor = Failsafe(self.state)
         self.failsafe = self.failsafe_monitor.flags  # AutopilotStatus.failsafe
+        self.position_loss = PositionLossFailsafe(self.state)  # the EKF's position lost (position_loss.py)
+        self.failsafe["position_loss"] = False
         self.offboard = Offboard()
         self.navigator = Navigator(self.state)
         self.manual = ManualControl(self.state)  # MANUAL_CONTROL sticks, RC / data-link loss (manual.py)
@@ -405,6 +408,9 @@ class Autopilot:
         if not s.armed:
             self._fly = False
             self._thrust = 0.0
+            if self.position_loss.active:  # disarmed: the failsafe is over
+                self.position_loss.rearm()
+                self.failsafe["position_loss"] = False
             return
         link_loss = self.manual.check_links(flying=not s.landed)
         if link_loss is not None:
@@ -413,6 +419,11 @@ class Autopilot:
                 self._fly = False
                 self._thrust = 0.0
                 return
+        switch = self.position_loss.step(time_us, self.manual.alive())
+        self.failsafe["position_loss"] = self.position_loss.active
+        if switch is not None:
+            self._enter_mode(switch)
+            self.position_loss.after_enter()
         g, p, sp = self._g, self.params, s.sp
         g[C.G_VEL_XY_MAX] = p["MPC_XY_VEL_MAX"]
         g[C.G_VEL_UP_MAX] = p["MPC_Z_VEL_MAX_UP"]
@@ -526,6 +537,7 @@ class Autopilot:
             return ACCEPTED
         res = self.commander.arm(force)
         if res.accepted:
+            self.position_loss.rearm()
             self._reset_integrators()
             self._st[C.S_INIT] = 0.0
             self._pst[C.P_INIT] = 0.0

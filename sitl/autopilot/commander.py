@@ -59,6 +59,10 @@ class Commander:
             return "no state estimate"
         if not p["COM_ARM_WO_GPS"] and est.gps_fix_type < 3:
             return f"no 3D GPS fix (fix type {est.gps_fix_type})"
+        health = getattr(est, "prearm_failure", None)  # the EKF's checks (sitl/autopilot/estimator.py)
+        reason = health() if health is not None else ""
+        if reason:
+            return reason
         if not s.landed:
             return "vehicle not landed"
         rem = self.battery.remaining

@@ -100,6 +100,7 @@ EKF_LAYOUT = Layout(
         ("test_ratio", N_CH, "-"),  # last (largest component's) test ratio per channel
         ("rejected", N_CH, "-"),
         ("fused", N_CH, "-"),
+        ("mag_last", 3, "gauss"),  # the last magnetometer reading (pre-arm strength check)
         ("gyro_prev", 3, "rad/s"),
         ("gyro_same", 1, "-"),
         ("gyro_stuck", 1, "-"),
@@ -108,7 +109,9 @@ EKF_LAYOUT = Layout(
         ("gyro_vibe", 1, "rad/s"),
         ("gyro_lp", 3, "rad/s"),
         ("noise", len(DEFAULT_NOISE), "mixed"),
-        ("pos_drift", 1, "m"),  # horizontal speed estimate while landed (GPS drift check)
+        ("fake_pos", 2, "m"),  # N/E held while there is no horizontal aiding (PX4 fake position)
+        ("fake_active", 1, "-"),
+        ("baro_rej_since", 1, "us"),  # first of the baro rejections in a row (-1: none)
     )
 )
 E_Q = EKF_LAYOUT["q"]
@@ -134,6 +137,7 @@ E_LAST_VEL_T = EKF_LAYOUT["last_vel_fuse_t"]
 E_TEST = EKF_LAYOUT["test_ratio"]
 E_REJ = EKF_LAYOUT["rejected"]
 E_FUSED = EKF_LAYOUT["fused"]
+E_MAG_LAST = EKF_LAYOUT["mag_last"]
 E_GYRO_PREV = EKF_LAYOUT["gyro_prev"]
 E_GYRO_SAME = EKF_LAYOUT["gyro_same"]
 E_GYRO_STUCK = EKF_LAYOUT["gyro_stuck"]
@@ -142,6 +146,9 @@ E_VIBE = EKF_LAYOUT["vibe"]
 E_GYRO_VIBE = EKF_LAYOUT["gyro_vibe"]
 E_GYRO_LP = EKF_LAYOUT["gyro_lp"]
 E_NOISE = EKF_LAYOUT["noise"]
+E_FAKE_POS = EKF_LAYOUT["fake_pos"]
+E_FAKE_ACTIVE = EKF_LAYOUT["fake_active"]
+E_BARO_REJ_SINCE = EKF_LAYOUT["baro_rej_since"]
 E_SIZE = EKF_LAYOUT.size
 
 # HIL_SENSOR array record (what the filter reads of HIL_SENSOR), built by sitl.messages callers
@@ -175,6 +182,8 @@ _INIT_SIGMA_BG = 0.01  # [rad/s]
 _INIT_SIGMA_BA = 0.2  # [m/s^2]
 _FAKE_POS_SIGMA = 0.5  # [m] fake position while not aiding (PX4)
 _VIBE_TAU_S = 0.1  # [s] low-pass of the vibration metrics
+NOAID_TIMEOUT_US = 5_000_000  # EKF2_NOAID_TOUT: dead reckoning without GPS this long, then fake position
+HGT_RESET_US = 5_000_000  # baro rejected this long in a row: the height is reset to it (PX4 timeout)
 
 
 def new_state() -> np.ndarray:
@@ -183,6 +192,7 @@ def new_state() -> np.ndarray:
     e[E_Q] = 1.0
     e[E_NOISE : E_NOISE + len(DEFAULT_NOISE)] = DEFAULT_NOISE
     e[E_LAST_T] = -1.0
+    e[E_BARO_REJ_SINCE] = -1.0
     reset_covariance(e)
     return e
 
@@ -489,24 +499,51 @@ def ekf_sensor_step(e: np.ndarray, hs: np.ndarray) -> None:
     if e[E_ALIGNED] < 0.5:
         return
     if flags & HIL_MAG == HIL_MAG:
+        for i in range(3):
+            e[E_MAG_LAST + i] = hs[HS_MAG + i]
         _fuse_mag(e, hs[HS_MAG : HS_MAG + 3])
     if flags & HIL_BARO == HIL_BARO:
         if e[E_BARO_REF_SET] < 0.5:
             e[E_BARO_REF] = hs[HS_PRESSURE_ALT] + e[E_POS + 2]
             e[E_BARO_REF_SET] = 1.0
         var = e[E_NOISE + NZ_BARO] ** 2
-        _fuse_height(e, hs[HS_PRESSURE_ALT] - e[E_BARO_REF], var, e[E_NOISE + NZ_GATE_BARO], CH_BARO)
+        height = hs[HS_PRESSURE_ALT] - e[E_BARO_REF]
+        rej = e[E_REJ + CH_BARO]
+        _fuse_height(e, height, var, e[E_NOISE + NZ_GATE_BARO], CH_BARO)
+        if e[E_REJ + CH_BARO] == rej:
+            e[E_BARO_REJ_SINCE] = -1.0
+        elif e[E_BARO_REJ_SINCE] < 0.0:
+            e[E_BARO_REJ_SINCE] = t
+        elif t - e[E_BARO_REJ_SINCE] > HGT_RESET_US:
+            _reset_height(e, height, var)
         if e[E_ORIGIN_SET] < 0.5:
-            _fuse_fake_position(e)
+            _fuse_fake_position(e, 0.0, 0.0)
+        elif t - e[E_LAST_POS_T] > NOAID_TIMEOUT_US:
+            if e[E_FAKE_ACTIVE] < 0.5:
+                e[E_FAKE_POS], e[E_FAKE_POS + 1] = e[E_POS], e[E_POS + 1]
+                e[E_FAKE_ACTIVE] = 1.0
+            _fuse_fake_position(e, e[E_FAKE_POS], e[E_FAKE_POS + 1])
 
 
 @njit
-def _fuse_fake_position(e: np.ndarray) -> None:
+def _reset_height(e: np.ndarray, height_m: float, var: float) -> None:
+    """The vertical position onto a measured height (its covariance row and column reset)."""
+    e[E_POS + 2] = -height_m
+    for i in range(N_ERR):
+        _pset(e, DP + 2, i, 0.0)
+        _pset(e, i, DP + 2, 0.0)
+    _pset(e, DP + 2, DP + 2, var)
+    e[E_BARO_REJ_SINCE] = -1.0
+
+
+@njit
+def _fuse_fake_position(e: np.ndarray, north_m: float, east_m: float) -> None:
     h = np.zeros(N_ERR)
+    meas = (north_m, east_m)
     for axis in range(2):
         h[:] = 0.0
         h[DP + axis] = 1.0
-        _fuse(e, h, -e[E_POS + axis], _FAKE_POS_SIGMA**2, 1e6, CH_POS)
+        _fuse(e, h, meas[axis] - e[E_POS + axis], _FAKE_POS_SIGMA**2, 1e6, CH_POS)
 
 
 @njit
@@ -523,6 +560,12 @@ def ekf_fuse_gps(
     if e[E_ALIGNED] < 0.5:
         return
     nz = E_NOISE
+    if t_us - e[E_LAST_POS_T] > NOAID_TIMEOUT_US:
+        # back after dead reckoning / fake position: reset onto the fix (PX4 does, on regaining GPS)
+        ekf_reset_horizontal(e, north_m, east_m, vel, eph_m)
+        e[E_LAST_POS_T] = e[E_LAST_VEL_T] = t_us
+        e[E_FAKE_ACTIVE] = 0.0
+        return
     pvar = max(eph_m, e[nz + NZ_GPS_POS]) ** 2
     vvar = max(sacc_m_s, e[nz + NZ_GPS_VEL]) ** 2
     # gated as a whole (PX4: the N/E position pair, the velocity triple): one bad axis rejects all

@@ -198,6 +198,14 @@ ESTIMATOR_GPS_GLITCH = 1024
 ESTIMATOR_ACCEL_ERROR = 2048
 MAV_ESTIMATOR_TYPE_GPS_INS = 5
 
+# pre-arm checks of the EKF (PX4 EKF2_REQ_EPH 3 m, EKF2_REQ_HDRIFT 0.1 m/s; COM_ARM_MAG_STR's
+# tolerance is on the field strength; the attitude bound is this project's: 5 deg 1-sigma)
+PREARM_MAX_ATTITUDE_SIGMA_RAD = math.radians(5.0)
+PREARM_MAX_EPH_M = 3.0
+PREARM_MAX_HDRIFT_M_S = 0.1
+PREARM_MAG_STRENGTH_TOL = 0.3  # relative
+DRIFT_TAU_S = 10.0  # [s]
+
 # GPS position not fused for this long: horizontal position lost (PX4 COM_POS_FS_DELAY 1 s)
 POS_TIMEOUT_US = 1_000_000
 
@@ -235,6 +243,8 @@ class EkfEstimator:
         self._vel = self.state[E.E_VEL : E.E_VEL + 3]
         self._nan3 = np.full(3, math.nan)
         self._gps_vel = np.zeros(3)
+        self._drift = [0.0, 0.0]  # [m/s] low-passed horizontal GPS position rate (drift check)
+        self._last_fix: tuple[float, float, int] | None = None
         self.time_us = 0
 
     def set_earth_field(self, mag_ned_gauss: np.ndarray) -> None:
@@ -255,6 +265,31 @@ class EkfEstimator:
     @property
     def gyro_stuck(self) -> bool:
         return self.state[E.E_GYRO_STUCK] > 0.5
+
+    def prearm_failure(self) -> str:
+        """Why the estimate forbids arming ("" = fine): PX4's EKF2 pre-flight checks."""
+        s = self.state
+        if self.gyro_stuck:
+            return "gyro fault: readings stuck"
+        d = np.diag(self.covariance())
+        sigma_att = math.sqrt(max(d[E.DTH], d[E.DTH + 1], d[E.DTH + 2]))
+        if sigma_att > PREARM_MAX_ATTITUDE_SIGMA_RAD:
+            return f"estimate not converged: attitude uncertainty {math.degrees(sigma_att):.1f} deg"
+        if self.projection is None:
+            return "estimate not converged: no GPS position yet"
+        if self.gps_eph_m > PREARM_MAX_EPH_M:
+            return f"GPS horizontal accuracy {self.gps_eph_m:.1f} m above {PREARM_MAX_EPH_M:.1f} m"
+        drift = math.hypot(self._drift[0], self._drift[1])
+        if drift > PREARM_MAX_HDRIFT_M_S:
+            return f"GPS horizontal drift {drift:.2f} m/s above {PREARM_MAX_HDRIFT_M_S:.2f} m/s"
+        m = s[E.E_MAG_EARTH : E.E_MAG_EARTH + 3]
+        strength = float(np.linalg.norm(s[E.E_MAG_LAST : E.E_MAG_LAST + 3]))
+        earth = float(np.linalg.norm(m))
+        if earth > 0.0 and abs(strength - earth) > PREARM_MAG_STRENGTH_TOL * earth:
+            return f"mag inconsistent: field {strength:.3f} gauss, expected {earth:.3f} gauss"
+        if s[E.E_TEST + E.CH_MAG] > 1.0:
+            return f"mag inconsistent: innovation test ratio {s[E.E_TEST + E.CH_MAG]:.1f}"
+        return ""
 
     def update(
         self,
@@ -287,6 +322,14 @@ class EkfEstimator:
             s[E.E_LAST_POS_T] = m.time_usec
             return
         n, e, _d = self.projection.to_ned(lat, lon, alt)
+        # horizontal drift rate between fixes, low-passed (PX4 EKF2 GPS checks, 10 s filter)
+        if self._last_fix is not None:
+            dt = (m.time_usec - self._last_fix[2]) * 1e-6
+            if 0.0 < dt < 1.0:
+                a = min(dt / DRIFT_TAU_S, 1.0)
+                self._drift[0] += a * ((n - self._last_fix[0]) / dt - self._drift[0])
+                self._drift[1] += a * ((e - self._last_fix[1]) / dt - self._drift[1])
+        self._last_fix = (n, e, m.time_usec)
         E.ekf_fuse_gps(s, float(m.time_usec), n, e, v, self.gps_eph_m, 0.0)
 
     def attitude_rates(self) -> tuple[np.ndarray, np.ndarray]:
