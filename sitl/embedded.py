@@ -93,6 +93,7 @@ from vehicle.sensors import (
 )
 
 MAV_MODE_FLAG_SAFETY_ARMED = 128  # HIL_ACTUATOR_CONTROLS.mode: armed (as the runner applies it)
+SCRIPT_CONVERGE_WAIT_S = 30.0  # [s] the script waits this long past takeoff_s for the EKF to converge
 
 AUTOPILOT_KEYS = (
     "enabled",
@@ -403,7 +404,8 @@ def run_scenario_script(table: Mapping[str, Any], ap: Autopilot, time_us: int) -
     """One step of a scenario's ``[autopilot]`` script: at ``takeoff_s`` arm, then take off to
     ``takeoff_alt_m`` (or fly its ``mission`` of local waypoints). Returns ``(done, refusal)``: done
     once it has acted (or has nothing to do), with the arming refusal's reason if arming failed.
-    Waits for a position estimate and a battery reading first, as a pilot would."""
+    Waits for a position estimate and a battery reading first, as a pilot would, and for the
+    estimate to converge (at most ``SCRIPT_CONVERGE_WAIT_S``; then the arming refusal is reported)."""
     takeoff_s = table.get("takeoff_s")
     if takeoff_s is None:
         return True, ""
@@ -411,6 +413,13 @@ def run_scenario_script(table: Mapping[str, Any], ap: Autopilot, time_us: int) -
         time_us < round(takeoff_s * 1e6)
         or ap.estimator.projection is None
         or not math.isfinite(ap.battery.remaining)
+    ):
+        return False, ""
+    health = getattr(ap.estimator, "prearm_failure", None)  # the EKF: wait for it to converge
+    if (
+        health is not None
+        and "not converged" in health()
+        and time_us < round((takeoff_s + SCRIPT_CONVERGE_WAIT_S) * 1e6)
     ):
         return False, ""
     res = ap.arm()

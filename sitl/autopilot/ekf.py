@@ -175,7 +175,8 @@ HIL_MAG = 0x1C0
 HIL_BARO = 0x1A00
 
 # initial standard deviations of the error state
-_INIT_SIGMA_ATT = 0.3  # [rad] (PX4 EKF2 initial tilt/yaw uncertainty order)
+_INIT_SIGMA_ATT = 0.3  # [rad] before the alignment
+_ALIGNED_SIGMA_ATT = 0.1  # [rad] after it
 _INIT_SIGMA_VEL = 0.5  # [m/s]
 _INIT_SIGMA_POS = 0.5  # [m]
 _INIT_SIGMA_BG = 0.01  # [rad/s]
@@ -286,6 +287,10 @@ def _align(e: np.ndarray) -> None:
         for i in range(3):
             e[E_MAG_EARTH + i] = r[i, 0] * mx + r[i, 1] * my + r[i, 2] * mz
         e[E_MAG_EARTH_KNOWN] = 1.0
+    # the levelled alignment is good to the accelerometer bias over g (PX4 EKF2 starts its tilt
+    # variance at 0.1 rad squared)
+    for i in range(3):
+        _pset(e, DTH + i, DTH + i, _ALIGNED_SIGMA_ATT**2)
     e[E_ALIGNED] = 1.0
 
 
