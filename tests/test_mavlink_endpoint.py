@@ -211,8 +211,10 @@ def test_mission_upload_download_and_missing_item(vehicle, gcs):
     ack = wait_for(gcs, "MISSION_ACK", timeout=20)
     assert ack is not None and ack.type == mavlink2.MAV_MISSION_OPERATION_CANCELLED
     assert len(vehicle.autopilot.mission) == 3
-    # geofence: refused properly, not hung
-    gcs.mav.mission_count_send(1, 1, 2, 1)
+    # geofence: an item that is not a fence vertex/circle is refused properly, not hung
+    gcs.mav.mission_count_send(1, 1, 1, 1)
+    assert wait_for(gcs, "MISSION_REQUEST_INT", lambda r: r.mission_type == 1) is not None
+    gcs.mav.mission_item_int_send(1, 1, 0, 6, 16, 0, 1, 0, 0, 0, 0, 473977420, 85455940, 10.0, 1)
     ack = wait_for(gcs, "MISSION_ACK", lambda a: a.mission_type == 1)
     assert ack.type == mavlink2.MAV_MISSION_UNSUPPORTED
     # unsupported command in an item

@@ -105,7 +105,9 @@ CAPABILITIES = (
     | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
     | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT  # MISSION_ITEM is read too (mission_protocol.py)
-)  # no MISSION_FENCE / MISSION_RALLY: geofence and rally uploads are refused (UNSUPPORTED); no FTP
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE  # the embedded autopilot's geofence.py
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)  # no FTP (NAKed), no terrain
 
 # SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR)
 SENSOR_GYRO = mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO

@@ -222,6 +222,7 @@ class MavlinkEndpoint:
             self.reply, lambda text: self.statustext(4, text), make_mission_item, self._commit_mission,
             lambda: list(self.ap.mission), tuple(supported_mission_commands), self.check_mission_item,
         )  # fmt: skip
+        self._register_fence_rally()
         rates = {m.NAME: float(m.DEFAULT_RATE_HZ) for m in streams.STREAMS}
         for name, hz in (stream_rates_hz or {}).items():
             if name not in rates:
@@ -579,6 +580,27 @@ class MavlinkEndpoint:
         if not math.isfinite(alt):
             alt = e.alt_amsl_m
         return lat, lon, alt
+
+    def _register_fence_rally(self) -> None:
+        """MISSION_TYPE_FENCE / MISSION_TYPE_RALLY transfers, when the autopilot keeps a geofence."""
+        from bridges.mavlink.mission_protocol import MAV_MISSION_TYPE_FENCE, MAV_MISSION_TYPE_RALLY
+
+        geofence = getattr(self.ap, "geofence", None)
+        if geofence is None or not hasattr(self.ap, "set_geofence"):
+            return
+
+        def commit(fn: Callable[[list[Any]], Any]) -> Callable[[list[Any]], tuple[bool, str]]:
+            def run(items: list[Any]) -> tuple[bool, str]:
+                result, reason = commands._res(fn(items))
+                return result == commands.ACCEPTED, reason
+
+            return run
+
+        fence_cmds, rally_cmds = (5001, 5002, 5003, 5004), (5100,)
+        self.missions.other_types[MAV_MISSION_TYPE_FENCE] = (
+            commit(self.ap.set_geofence), lambda: list(geofence.fence_items), fence_cmds)
+        self.missions.other_types[MAV_MISSION_TYPE_RALLY] = (
+            commit(self.ap.set_rally_points), lambda: list(geofence.rally_items), rally_cmds)  # fmt: skip
 
     def _commit_mission(self, items: list[Any]) -> tuple[bool, str]:
         try:

@@ -107,6 +107,9 @@ class MissionServer:
         self.supported_commands = tuple(supported_commands)
         self._check_item = check_item
         self.upload: Upload | None = None
+        # MISSION_TYPE_FENCE / MISSION_TYPE_RALLY stores: type -> (commit, current_items, commands)
+        self.other_types: dict[int, tuple[Callable[[list[Any]], tuple[bool, str]], Callable[[], list[Any]],
+                                          tuple[int, ...]]] = {}  # fmt: skip
         self.cancelled = 0  # uploads given up after the retries
         self.completed = 0
 
@@ -125,6 +128,17 @@ class MissionServer:
     def on_count(self, origin: Any, msg: Any, now_s: float) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
         count = int(msg.count)
+        if mission_type in self.other_types and count > 0:
+            if count > MAX_ITEMS:
+                self._ack(origin, MAV_MISSION_NO_SPACE, mission_type)
+                return
+            self.upload = Upload(origin, mission_type, count)
+            self._request(self.upload, now_s)
+            return
+        if mission_type in self.other_types:  # count 0: clear that store
+            ok, reason = self.other_types[mission_type][0]([])
+            self._ack(origin, MAV_MISSION_ACCEPTED if ok else MAV_MISSION_DENIED, mission_type)
+            return
         if mission_type != MAV_MISSION_TYPE_MISSION:
             if count == 0:
                 self._ack(origin, MAV_MISSION_ACCEPTED, mission_type)
@@ -157,7 +171,9 @@ class MissionServer:
             return
         code, why = self._check_raw(msg)
         f = codec.mission_item_fields(msg) if code == MAV_MISSION_ACCEPTED else {}
-        if code == MAV_MISSION_ACCEPTED:
+        if code == MAV_MISSION_ACCEPTED and mission_type in self.other_types:
+            code, why = self._check_other(f, self.other_types[mission_type][2])
+        elif code == MAV_MISSION_ACCEPTED:
             first = not any(self._has_position(it) for it in up.items)
             code, why = self._check(f, first)
         if code != MAV_MISSION_ACCEPTED:
@@ -175,7 +191,8 @@ class MissionServer:
         for k, item in enumerate(items):  # exactly one current item: the first
             if hasattr(item, "current"):
                 item.current = 1 if k == 0 else 0
-        ok, reason = self._commit(items)
+        commit = self.other_types[mission_type][0] if mission_type in self.other_types else self._commit
+        ok, reason = commit(items)
         if ok:
             self.completed += 1
             self._ack(origin, MAV_MISSION_ACCEPTED, mission_type)
@@ -200,6 +217,23 @@ class MissionServer:
         if math.isinf(float(msg.z)):
             return MAV_MISSION_INVALID_PARAM7, f"z/altitude {msg.z} is not a number"
         return MAV_MISSION_ACCEPTED, ""
+
+    @staticmethod
+    def _check_other(f: dict[str, Any], commands: tuple[int, ...]) -> tuple[int, str]:
+        """A geofence vertex/circle or rally point: a command of its type, a global frame, a position."""
+        if f["command"] not in commands:
+            return MAV_MISSION_UNSUPPORTED, f"command {f['command']} is not a geofence/rally item"
+        if f["frame"] not in GLOBAL_FRAMES:
+            return MAV_MISSION_UNSUPPORTED_FRAME, f"frame {f['frame']} is not a global frame"
+        if not -900_000_000 <= f["x"] <= 900_000_000 or not -1_800_000_000 <= f["y"] <= 1_800_000_000:
+            return MAV_MISSION_INVALID_PARAM5_X, "latitude/longitude out of range"
+        return MAV_MISSION_ACCEPTED, ""
+
+    def _items_of(self, mission_type: int) -> list[Any]:
+        if mission_type == MAV_MISSION_TYPE_MISSION:
+            return self._current_items()
+        store = self.other_types.get(mission_type)
+        return store[1]() if store is not None else []
 
     @staticmethod
     def _has_position(item: Any) -> bool:
@@ -254,12 +288,12 @@ class MissionServer:
     # --- download, clear
     def on_request_list(self, origin: Any, msg: Any) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
-        n = len(self._current_items()) if mission_type == MAV_MISSION_TYPE_MISSION else 0
+        n = len(self._items_of(mission_type))
         self._send(origin, codec.mission_count(*self._ids(origin), n, mission_type))
 
     def on_request(self, origin: Any, msg: Any) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
-        items = self._current_items() if mission_type == MAV_MISSION_TYPE_MISSION else []
+        items = self._items_of(mission_type)
         seq = int(msg.seq)
         if not 0 <= seq < len(items):
             self._ack(origin, MAV_MISSION_INVALID_SEQUENCE, mission_type)
@@ -276,4 +310,7 @@ class MissionServer:
                 self._warn(f"mission clear refused: {reason}")
                 self._ack(origin, MAV_MISSION_DENIED, mission_type)
                 return
+        for t, store in self.other_types.items():
+            if mission_type in (t, MAV_MISSION_TYPE_ALL):
+                store[0]([])
         self._ack(origin, MAV_MISSION_ACCEPTED, mission_type)

@@ -61,6 +61,7 @@ from sitl.autopilot.config import AutopilotConfig
 from sitl.autopilot.estimator import DEFAULT_ESTIMATOR, LocalProjection, make_estimator
 from sitl.autopilot.failsafe import Failsafe
 from sitl.autopilot.failure_detector import FailureDetector
+from sitl.autopilot.geofence import Geofence
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.manual import ALTCTL, MANUAL_MODES, STABILIZED, ManualControl
 from sitl.autopilot.modes import HOLD, LAND, MISSION, OFFBOARD, READY, RTL, TAKEOFF, Mode
@@ -145,6 +146,8 @@ class Autopilot:
         self.navigator = Navigator(self.state)
         self.manual = ManualControl(self.state)  # MANUAL_CONTROL sticks, RC / data-link loss (manual.py)
         self.failure_detector = FailureDetector(self.state)  # motor failure from the ESC reports
+        self.geofence = Geofence(self.state)  # MISSION_TYPE_FENCE / RALLY, GF_* (geofence.py)
+        self.navigator.rtl_destination = self.geofence.rtl_destination
         self.commander = Commander(
             self.state,
             self.failsafe_monitor,
@@ -412,6 +415,15 @@ class Autopilot:
                 self.position_loss.rearm()
                 self.failsafe["position_loss"] = False
             return
+        fence_mode, fence_terminate = self.geofence.check(pos, flying=not s.landed)
+        if fence_terminate:
+            self.commander.disarm("Disarmed (geofence: flight termination)")
+            self._fly = False
+            self._thrust = 0.0
+            return
+        if fence_mode is not None and s.mode != fence_mode:
+            self.failsafe["geofence"] = True
+            self._enter_mode(fence_mode)
         link_loss = self.manual.check_links(flying=not s.landed)
         if link_loss is not None:
             self._link_failsafe(*link_loss)
@@ -501,6 +513,15 @@ class Autopilot:
             self.commander.disarm("Disarmed (flight termination)")
         elif mode is not None:
             self._enter_mode(mode)
+
+    # --- geofence and rally points (MISSION_TYPE_FENCE / MISSION_TYPE_RALLY) ----------------------
+    def set_geofence(self, items: Sequence[MissionItem]) -> CommandResult:
+        """Replace the geofence (NAV_FENCE_* items); see ``geofence.py``."""
+        return self.geofence.set_fence(items)
+
+    def set_rally_points(self, items: Sequence[MissionItem]) -> CommandResult:
+        """Replace the rally points (NAV_RALLY_POINT items): RETURN goes to the closest safe point."""
+        return self.geofence.set_rally(items)
 
     def gcs_heartbeat(self) -> None:
         """A ground station's HEARTBEAT arrived (the data-link loss failsafe watches them)."""

@@ -32,6 +32,7 @@ class Failsafe:
             "rc_loss": False,  # NAV_RCL_ACT taken (sitl/autopilot/manual.py)
             "datalink_loss": False,  # NAV_DLL_ACT taken
             "motor_failure": False,  # detected from the ESC currents (failure_detector.py)
+            "geofence": False,  # GF_ACTION taken (geofence.py)
         }
         self._battery_level_acted = WARNING_NONE
 

@@ -70,6 +70,9 @@ class Navigator:
         self.item_target_ned: np.ndarray | None = None  # [m] where the item flies to, once computed
         self.item_hold_until_us: int | None = None  # [µs] end of its hold / delay, once started
         self.items = mission_items.ItemState()  # DO_JUMP counts, ROI, the current loiter/yaw item
+        # RETURN's destination: fn(position, home) -> NED (the closest rally point; geofence.py)
+        self.rtl_destination = None
+        self._rtl_target: np.ndarray | None = None
         # orbit; orbit_t0_us None = still flying to the circle
         self.orbit: orbit_geom.Orbit | None = None
         self.orbit_t0_us: int | None = None
@@ -95,8 +98,11 @@ class Navigator:
             s.sp.pos[2] = math.nan
         elif mode == RTL:
             s.hold_here()
-            home = s.home_ned()
             pos, _ = s.pos_vel()
+            home = s.home_ned()
+            if self.rtl_destination is not None:
+                home = self.rtl_destination(pos, home)
+            self._rtl_target = np.array(home, dtype=float)
             far = math.hypot(pos[0] - home[0], pos[1] - home[1]) > s.params["RTL_MIN_DIST"]
             ret_alt = max(s.alt_rel(), s.params["RTL_RETURN_ALT"]) if far else s.alt_rel()
             self._rtl_alt_d = float(home[2] - ret_alt)
@@ -146,7 +152,7 @@ class Navigator:
     def _rtl_step(self, pos: np.ndarray) -> None:
         s = self.state
         sp = s.sp
-        home = s.home_ned()
+        home = self._rtl_target if self._rtl_target is not None else s.home_ned()
         if self.phase == "climb":
             sp.pos[2] = self._rtl_alt_d
             if pos[2] - self._rtl_alt_d < RTL_CLIMB_ACC_M:
