@@ -99,7 +99,9 @@ def linger(web: Any, interrupted: bool) -> None:
 
 
 class ReportLog:
-    """The log a report is drawn from: ``--log`` when given, else a temporary CSV removed after."""
+    """The log a report is drawn from: ``--log`` when given, else a temporary one removed after:
+    Parquet when pyarrow is installed (it costs the hot loop ~nothing and reads back in a blink;
+    a CSV of a 16-minute flight takes seconds to format and ~10 s to parse), else CSV."""
 
     def __init__(self, report: str | None, log: str | None) -> None:
         self.report = report
@@ -108,12 +110,18 @@ class ReportLog:
             self.path = log
         else:
             self._tmp = tempfile.mkdtemp(prefix="sitl-report-")
-            self.path = str(Path(self._tmp) / "flight.csv")
+            self.path = str(Path(self._tmp) / f"flight{_fast_log_suffix()}")
 
     def cleanup(self) -> None:
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = None
+
+
+def _fast_log_suffix() -> str:
+    import importlib.util
+
+    return ".parquet" if importlib.util.find_spec("pyarrow") is not None else ".csv"
 
 
 def write_run_report(
