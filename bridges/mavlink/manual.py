@@ -44,4 +44,18 @@ def on_heartbeat(ctx: Any, origin: Any, msg: Any) -> None:
             fn()
 
 
-HANDLERS = {"MANUAL_CONTROL": on_manual_control, "HEARTBEAT": on_heartbeat}
+def on_follow_target(ctx: Any, origin: Any, msg: Any) -> None:
+    """FOLLOW_TARGET (MAVSDK follow_me, QGC's follow-me): lat/lon degE7, alt [m AMSL], vel NED [m/s]."""
+    fn = getattr(ctx.ap, "follow_target", None)
+    if fn is None:
+        ctx.count("follow_target_ignored")
+        return
+    lat, lon = int(msg.lat) * 1e-7, int(msg.lon) * 1e-7
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0) or (lat == 0.0 and lon == 0.0):
+        ctx.count("follow_target_bad_position")
+        return
+    vel = tuple(float(v) for v in msg.vel[:3])
+    fn(lat, lon, float(msg.alt), vel)
+
+
+HANDLERS = {"MANUAL_CONTROL": on_manual_control, "HEARTBEAT": on_heartbeat, "FOLLOW_TARGET": on_follow_target}

@@ -61,6 +61,7 @@ from sitl.autopilot.config import AutopilotConfig
 from sitl.autopilot.estimator import DEFAULT_ESTIMATOR, LocalProjection, make_estimator
 from sitl.autopilot.failsafe import Failsafe
 from sitl.autopilot.failure_detector import FailureDetector
+from sitl.autopilot.follow import FOLLOW_TARGET, FollowMe
 from sitl.autopilot.geofence import Geofence
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.manual import ALTCTL, MANUAL_MODES, STABILIZED, ManualControl
@@ -147,6 +148,7 @@ class Autopilot:
         self.manual = ManualControl(self.state)  # MANUAL_CONTROL sticks, RC / data-link loss (manual.py)
         self.failure_detector = FailureDetector(self.state)  # motor failure from the ESC reports
         self.geofence = Geofence(self.state)  # MISSION_TYPE_FENCE / RALLY, GF_* (geofence.py)
+        self.follow = FollowMe(self.state)  # FOLLOW_TARGET (follow.py)
         self.navigator.rtl_destination = self.geofence.rtl_destination
         self.commander = Commander(
             self.state,
@@ -448,6 +450,8 @@ class Autopilot:
             fly = self._offboard_step(time_us) or fly
         elif mode in MANUAL_MODES:
             fly = self.manual.step(mode, pos, self._outer_dt) or fly
+        elif mode == FOLLOW_TARGET:
+            self.follow.step(pos)
         else:
             fly = self.navigator.step(time_us, pos, vel) or fly
         if sp.climb_max is not None:
@@ -576,8 +580,18 @@ class Autopilot:
         self._thrust = 0.0
         return ACCEPTED
 
+    def follow_target(
+        self, lat_deg: float, lon_deg: float, alt_amsl_m: float, vel_ned_m_s: tuple[float, float, float]
+    ) -> CommandResult:
+        """A FOLLOW_TARGET report (lat/lon [deg], alt [m AMSL], velocity NED [m/s]) for follow-me."""
+        if not self.follow.on_target(lat_deg, lon_deg, alt_amsl_m, vel_ned_m_s):
+            return CommandResult(MAV_RESULT_TEMPORARILY_REJECTED, "Follow target: no position estimate yet")
+        return ACCEPTED
+
     def set_mode(self, main_mode: int, sub_mode: int) -> CommandResult:
         """Switch to a PX4 (main, sub) mode (the stick modes need MANUAL_CONTROL input)."""
+        if (int(main_mode), int(sub_mode)) == FOLLOW_TARGET and (not self.state.armed or self.state.landed):
+            return CommandResult(MAV_RESULT_DENIED, "Follow target denied: not flying")
         if (int(main_mode), 0) in MANUAL_MODES and not self.manual.alive():
             name = MODE_NAMES[(int(main_mode), 0)]
             return CommandResult(MAV_RESULT_DENIED, f"{name} denied: no manual control input")

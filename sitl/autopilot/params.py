@@ -196,6 +196,12 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef("FD_ACT_MOT_TOUT", I, 100, 10, 10000, "ms", "motor failure: under-current this long"),
     ParamDef("COM_ACT_FAIL_ACT", I, 0, 0, 4, "-",
              "motor failure action: 0 warning only, 1 hold, 2 land, 3 return, 4 terminate"),
+    ParamDef("FLW_TGT_HT", R, 8.0, 8.0, 100.0, "m", "follow-me height above home (FLW_TGT_ALT_M 0)"),
+    ParamDef("FLW_TGT_DST", R, 8.0, 1.0, 100.0, "m", "follow-me distance to the target"),
+    ParamDef("FLW_TGT_FA", R, 180.0, -180.0, 180.0, "deg", "follow-me angle from the course (180 behind)"),
+    ParamDef("FLW_TGT_ALT_M", I, 0, 0, 2, "-", "follow-me altitude: 0 home, 1 terrain, 2 target"),
+    ParamDef("FLW_TGT_RS", R, 0.1, 0.0, 1.0, "-", "follow-me target smoothing (lower = more responsive)"),
+    ParamDef("FLW_TGT_MAX_VEL", R, 5.0, 0.0, 20.0, "m/s", "follow-me orbital speed limit (see follow.py)"),
     ParamDef("SYS_FAILURE_EN", I, 0, 0, 1, "-", "enable MAV_CMD_INJECT_FAILURE (failure injection)"),
     ParamDef(
         "GF_ACTION",

@@ -39,6 +39,7 @@ MODE_NAMES: dict[tuple[int, int], str] = {
     (MAIN_POSCTL, 0): "POSCTL",  # stick modes (sitl/autopilot/manual.py): need MANUAL_CONTROL
     (MAIN_ALTCTL, 0): "ALTCTL",
     (MAIN_STABILIZED, 0): "STABILIZED",
+    (MAIN_AUTO, 8): "FOLLOW_TARGET",  # follow-me (sitl/autopilot/follow.py): FOLLOW_TARGET messages
 }
 
 
