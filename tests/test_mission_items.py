@@ -165,3 +165,15 @@ def test_a_planner_wpl_with_jumps_loiters_conditions_and_camera_items_is_flown(t
     for cmd in ("CONDITION_YAW", "CONDITION_DELAY", "NAV_LOITER_TURNS"):
         assert any(f"{cmd} (refused by PX4 v1.16)" in t for t in texts), cmd
     assert doc["flight_end"] == "landed" and doc["impact_speed_m_s"] < 1.5
+
+
+def test_a_plan_with_a_survey_is_flown_through_its_generated_items(tmp_path):
+    doc_path = tmp_path / "fly.json"
+    assert main(["fly", str(DATA / "zurich_survey.plan"), "--json", str(doc_path)]) == 0
+    doc = json.loads(doc_path.read_text())
+    texts = [e[2] for e in doc["events"]]
+    # the survey's 6 camera-trigger items, flown twice (the DO_JUMP back to its first waypoint, repeat 1)
+    assert sum("DO_SET_CAM_TRIGG_DIST" in t for t in texts) == 12
+    assert texts.count("Mission: jump to item 2 (1 of 1)") == 1
+    assert sum(t.startswith("Mission item 14: ROI 47.3981000, 8.5453000") for t in texts) == 2
+    assert doc["flight_end"] == "landed" and doc["impact_speed_m_s"] < 1.5
