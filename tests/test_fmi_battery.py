@@ -189,3 +189,13 @@ def test_the_mapping_is_checked_when_the_scenario_is_loaded(packs):
         "load.toml: pack_ma.fmu: powertrain.battery_fmu_soc = 'charge' names no variable of pack_ma.fmu "
         "(its outputs: soc, voltage)",
     ]
+
+
+def test_a_vehicle_on_a_battery_fmu_is_refused_by_the_batch_path(packs):
+    tmp, pack, _ = packs
+    from sitl.simulation import Simulation
+    from sitl.sweep.batch import VehicleBatch
+
+    sims = [Simulation(load_scenario(write_scenario(tmp / "batch.toml", _doc("batch", None, pack.name))))]
+    with pytest.raises(ValueError, match="imported battery FMU"):
+        VehicleBatch(sims)

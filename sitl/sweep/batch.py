@@ -45,6 +45,9 @@ class VehicleBatch:
         rates = {s.physics_dt_us for s in sims}
         if len(rates) != 1:
             raise ValueError(f"a batch steps at one physics rate; got steps of {sorted(rates)} µs")
+        coupled = [i for i, s in enumerate(sims) if s.external_battery is not None]
+        if coupled:  # its FMU is coupled from Python between steps (Simulation.step), not in here
+            raise ValueError(f"vehicles {coupled} have an imported battery FMU: they cannot step in a batch")
         times = {s.time_us for s in sims}
         if len(times) != 1:
             raise ValueError(f"a batch starts at one time; got {sorted(times)} µs")
