@@ -192,6 +192,7 @@ def cost_breakdown(n: int = 20000) -> list[tuple[str, float]]:
     """Per-round-trip cost [µs] of each piece of the bridge's work, measured in-process."""
     from bridges.mavlink.codec import actuator_controls_from_payload, encode, new_link
     from bridges.px4.frames import FrameSplitter
+    from bridges.px4.wire import WireEncoder
     from sitl.messages import HilActuatorControls, build_hil_sensor
     from sitl.runner import apply_actuator_command
     from sitl.simulation import Simulation
@@ -200,6 +201,7 @@ def cost_breakdown(n: int = 20000) -> list[tuple[str, float]]:
     sim.set_actuators([0.3] * 4, True)
     sample = sim.sample_sensors()
     link = new_link(1, 200)
+    wire = WireEncoder(new_link(1, 200))
     rec = build_hil_sensor(sample)
     act = encode(new_link(1, 1), HilActuatorControls(0, [0.3] * 4 + [0.0] * 12, 129, 1))
     parser = new_link(255, 0)
@@ -214,7 +216,8 @@ def cost_breakdown(n: int = 20000) -> list[tuple[str, float]]:
         ("physics: sim.step(4) (4 x 1 kHz)", lambda: sim.step(4)),
         ("sim.sample_sensors()", sim.sample_sensors),
         ("build_hil_sensor(sample)", lambda: build_hil_sensor(sample)),
-        ("pymavlink pack HIL_SENSOR (codec.encode)", lambda: encode(link, rec)),
+        ("pack HIL_SENSOR (bridges.px4.wire, the bridge)", lambda: wire.encode(rec)),
+        ("  for comparison: pymavlink pack (codec.encode)", lambda: encode(link, rec)),
         ("split + decode HIL_ACTUATOR_CONTROLS (bridge)", split_decode),
         ("  for comparison: pymavlink parse_buffer", lambda: parser.parse_buffer(act)),
         ("apply_actuator_command -> set_actuators", lambda: apply_actuator_command(sim, cmd)),
@@ -270,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:<48} {us:6.2f} us")
         if not name.startswith("  "):
             total += us
-    print(f"  {'sum (excluding the comparison line)':<48} {total:6.2f} us")
+    print(f"  {'sum (excluding the comparison lines)':<48} {total:6.2f} us")
     return 0
 
 
