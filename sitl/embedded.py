@@ -186,6 +186,17 @@ def config_from_airframe(
     )
 
 
+def make_autopilot(
+    sim: Any, config: AutopilotConfig, params: ParameterStore, table: Mapping[str, Any]
+) -> Autopilot:
+    """The Autopilot of a simulation with the estimator its ``[autopilot]`` table names; an EKF gets
+    the site's earth magnetic field (PX4 looks it up in its WMM tables at the GPS position)."""
+    ap = Autopilot(config, params, table.get("estimator", DEFAULT_ESTIMATOR))
+    if hasattr(ap.estimator, "set_earth_field"):
+        ap.estimator.set_earth_field(sim.sensors.state[SS_MAG_NED : SS_MAG_NED + 3])
+    return ap
+
+
 def autopilot_enabled(scenario: Any) -> bool:
     """True when the scenario asks for the embedded autopilot (a non-empty [autopilot] table)."""
     ap = scenario.autopilot
@@ -461,10 +472,7 @@ class EmbeddedAutopilotBackend:
             self.params = ParameterStore.for_config(self.config, overrides)
         except ParameterError as exc:
             raise ScenarioError([f"params: {msg}" for msg in str(exc).split("; ")]) from None
-        self.autopilot = Autopilot(self.config, self.params, table.get("estimator", DEFAULT_ESTIMATOR))
-        if hasattr(self.autopilot.estimator, "set_earth_field"):
-            # PX4 looks the field up in its WMM tables at the GPS position; the site's model field here
-            self.autopilot.estimator.set_earth_field(sim.sensors.state[SS_MAG_NED : SS_MAG_NED + 3])
+        self.autopilot = make_autopilot(sim, self.config, self.params, table)
         self.table = table
         self.rate_hz = self.config.control_rate_hz  # runner Backend protocol
         self._last: HilActuatorControls | None = None

@@ -279,3 +279,32 @@ def test_prearm_checks_of_the_estimate():
     w.run(3.0)
     w.run(0.2, lambda hs, gps: (dataclasses.replace(hs, xmag=hs.xmag + 0.6), gps))
     assert "mag inconsistent" in w.est.prearm_failure()
+
+
+def test_served_vehicle_streams_the_ekf_estimate_to_pymavlink():
+    import os
+
+    os.environ.setdefault("MAVLINK20", "1")
+    from mavlink_util import command_long, free_udp_port, wait_for
+    from pymavlink import mavutil
+
+    from bridges.mavlink.backend import ServedVehicle, ground_scenario
+
+    port = free_udp_port()
+    scenario = ground_scenario(overrides={"autopilot.estimator": "ekf"})
+    with ServedVehicle([f"udpout://127.0.0.1:{port}"], speedup=2, scenario=scenario) as v:
+        assert isinstance(v.autopilot.estimator, EkfEstimator)
+        conn = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{port}", source_system=245, source_component=190, dialect="common"
+        )
+        assert wait_for(conn, "HEARTBEAT", lambda m: m.get_srcSystem() == 1, 20) is not None
+        st = wait_for(conn, "ESTIMATOR_STATUS", lambda m: m.flags & 16 and m.mag_ratio > 0.0, 20)
+        assert st is not None and 0.0 < st.pos_horiz_accuracy < 2.0  # the filter's, not the GPS eph
+        lp = wait_for(conn, "LOCAL_POSITION_NED", timeout=10)
+        gp = wait_for(conn, "GLOBAL_POSITION_INT", timeout=10)
+        assert abs(lp.x) < 2.0 and abs(lp.z) < 1.0 and gp.lat != 0
+        assert command_long(conn, 512, 331).result == 0  # REQUEST_MESSAGE ODOMETRY
+        od = wait_for(conn, "ODOMETRY", timeout=10)
+        assert od is not None and od.estimator_type == 5 and math.isfinite(od.pose_covariance[0])
+        conn.close()
+    assert v.error is None

@@ -21,13 +21,13 @@ SENSOR_RATE_HZ = 250
 
 def autopilot_for(sim: Any) -> Any:
     """An embedded Autopilot configured for the simulation's airframe and the scenario's [params]."""
-    from sitl.autopilot.autopilot import Autopilot
     from sitl.autopilot.params import ParameterStore
-    from sitl.embedded import config_from_airframe
+    from sitl.embedded import config_from_airframe, make_autopilot
 
     config = config_from_airframe(sim.airframe, sim.p, sim.rot, sim.choice.battery)
     overrides = dict(getattr(sim.scenario, "params", None) or {})
-    return Autopilot(config, ParameterStore.for_config(config, overrides))
+    table = getattr(sim.scenario, "autopilot", None) or {}  # its estimator = "ekf" | "truth"
+    return make_autopilot(sim, config, ParameterStore.for_config(config, overrides), table)
 
 
 class MavlinkAutopilotBackend:

@@ -360,7 +360,7 @@ class EkfEstimator:
         return f
 
     def estimate(self) -> Estimate:
-        if not self.valid:
+        if not self.valid or self.projection is None:  # no position before the first 3D fix
             return Estimate()
         pos, vel = self.position_velocity()
         st = self.state
