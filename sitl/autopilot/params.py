@@ -233,6 +233,11 @@ PARAMS: tuple[ParamDef, ...] = (
         "airframe id QGroundControl reads (10016 = PX4's none_iris SITL quad); informative",
     ),
     ParamDef("SYS_HITL", I, 0, -1, 2, "-", "hardware in the loop (0: this is SITL); informative"),
+    # QGroundControl's vehicle setup pages read these at connect: non-zero sensor ids mean "calibrated"
+    # (PX4 SITL's simulated devices); informative, the simulated sensors need no calibration
+    ParamDef("CAL_ACC0_ID", I, 1310988, 0, 2147483647, "-", "accelerometer 0 device id (calibrated)"),
+    ParamDef("CAL_GYRO0_ID", I, 1310988, 0, 2147483647, "-", "gyroscope 0 device id (calibrated)"),
+    ParamDef("CAL_MAG0_ID", I, 197388, 0, 2147483647, "-", "magnetometer 0 device id (calibrated)"),
 )
 del R, I
 
