@@ -308,6 +308,12 @@ SCHEMA: tuple[FieldSpec, ...] = (
         description="DC/DC converter to the 5 V rail",
     ),
     FieldSpec("powertrain.initial_soc", "float", 1.0, _UNIT, description="initial battery state of charge"),
+    FieldSpec(
+        "powertrain.thermal",
+        "bool",
+        True,
+        description="run the airframe's [thermal] models (false: every part held at the ambient)",
+    ),
     # an imported battery model (bridges/fmi/import_battery.py) in place of the built-in pack
     FieldSpec(
         "powertrain.battery_fmu",
@@ -477,6 +483,24 @@ SCHEMA: tuple[FieldSpec, ...] = (
     FieldSpec(
         "wind.gust_tau_s", "float", 2.0, Range(0.01, 600.0), unit="s", description="gust correlation time"
     ),
+    # [environment]
+    FieldSpec(
+        "environment.temperature_c",
+        "float",
+        None,
+        Range(-60.0, 60.0),
+        unit="degC",
+        description="ambient air temperature: the thermal models' ambient and the air density "
+        "(ISA pressure at home); absent = the airframe's reference temperature, density unscaled",
+    ),
+    # [battery] the pack's condition
+    FieldSpec(
+        "battery.soh",
+        "float",
+        1.0,
+        Range(0.05, 1.0),
+        description="state of health: capacity x soh, resistances x (1 + 5 (1 - soh))",
+    ),
     # [input] open-loop motor input, used until the autopilot exists
     FieldSpec(
         "input.mode",
@@ -623,6 +647,7 @@ class PowertrainChoice:
     battery: str | None  # "ideal" | "shepherd" | "thevenin" | None = the airframe file's model
     converter: str  # "none" | "averaged" | "switched"
     initial_soc: float  # [-] 0..1
+    thermal: bool = True  # the airframe's [thermal] models run (if it has them)
     battery_fmu: str | None = None  # imported battery FMU (path as written), None = built-in pack
     battery_fmu_current: str = "current"  # FMU variable names
     battery_fmu_temperature: str = "temperature"  # "" = the FMU has no temperature input
@@ -697,6 +722,20 @@ class OpenLoopInput:
 
 
 @dataclass(frozen=True)
+class EnvironmentConfig:
+    """[environment]: ambient air temperature [degC] (None = the airframe's reference)."""
+
+    temperature_c: float | None = None
+
+
+@dataclass(frozen=True)
+class BatteryCondition:
+    """[battery]: state of health [-] of the pack (1 = new)."""
+
+    soh: float = 1.0
+
+
+@dataclass(frozen=True)
 class LogConfig:
     """[log]: rate [Hz] and optional file path."""
 
@@ -713,6 +752,8 @@ _SECTIONS: dict[str, tuple[str, type | None]] = {
     "initial": ("initial", InitialState),
     "payload": ("payload", PayloadConfig),
     "wind": ("wind", WindConfig),
+    "environment": ("environment", EnvironmentConfig),
+    "battery": ("battery", BatteryCondition),
     "input": ("input", OpenLoopInput),
     "sensors": ("sensors", None),
     "log": ("log", LogConfig),
@@ -740,6 +781,8 @@ class Scenario:
     controller: ControllerConfig
     airframe_path: Path  # resolved airframe TOML (exists unless loaded with check_airframe=False)
     source_path: Path | None = field(default=None, compare=False)  # None when built from a dict
+    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    battery: BatteryCondition = field(default_factory=BatteryCondition)
 
     @property
     def physics_dt_us(self) -> int:

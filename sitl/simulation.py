@@ -16,6 +16,7 @@ import numpy as np
 
 from common.jit import njit
 from powertrain.battery import state_of_charge
+from powertrain.thermal import KELVIN_OFFSET, isa_air_density
 from sitl.scenario import Scenario, ScenarioError
 from vehicle.airframe import Airframe, load_airframe
 from vehicle.kernel import step_many
@@ -24,6 +25,8 @@ from vehicle.layout import (
     A_ALT_MAX,
     A_BROWNOUT,
     A_CUT,
+    A_DT_BAT_MAX,
+    A_DT_MOT_MAX,
     A_IBAT,
     A_IESC,
     A_IMOT,
@@ -44,10 +47,20 @@ from vehicle.layout import (
     P_BAT_SOC0,
     P_EXT_FORCE,
     P_GRAVITY,
+    P_RHO,
+    P_T_AMB,
+    P_THERMAL,
     P_WIND,
     R_J,
+    R_KQ,
+    R_KT1,
+    R_KT2,
     X_CHARGE,
     X_CURRENT,
+    X_DT_BAT,
+    X_DT_CASE,
+    X_DT_ESC,
+    X_DT_WINDING,
     X_E_AERO,
     X_E_BLOSS,
     X_E_CHEM,
@@ -57,6 +70,7 @@ from vehicle.layout import (
     X_E_ESC_IN,
     X_E_ESC_LOSS,
     X_E_FRICTION,
+    X_E_HEAT_AMB,
     X_E_LOADS,
     X_E_MOT_IN,
     X_E_SHAFT,
@@ -79,6 +93,7 @@ from vehicle.model import (
     initial_state,
     pack_emf,
     set_mass_properties,
+    set_thermal_parameters,
 )
 from vehicle.sensors import SensorParams, SensorSample, SensorSuite
 from vehicle.truth import GroundTruth
@@ -100,6 +115,7 @@ def model_choice(scenario: Scenario, airframe: Airframe) -> ModelChoice:
         battery=pt.battery if pt.battery is not None else airframe.battery.model,
         converter=pt.converter,
         initial_soc=pt.initial_soc,
+        battery_soh=scenario.battery.soh,
     )
 
 
@@ -118,6 +134,18 @@ class Simulation:
         self.airframe = airframe if airframe is not None else load_airframe(scenario.airframe_path)
         self.choice = model_choice(scenario, self.airframe)
         self.p, self.rot, self.ocv_soc, self.ocv_v = build_parameters(self.airframe, self.choice)
+        ambient_c = scenario.environment.temperature_c
+        set_thermal_parameters(self.p, self.airframe, ambient_c)
+        if not scenario.powertrain.thermal:
+            self.p[P_THERMAL] = 0.0
+        rho_ref = self.airframe.propeller.air_density_kg_m3
+        if ambient_c is not None and rho_ref is not None:
+            # the propeller coefficients scale with the density of the air at this temperature
+            rho = isa_air_density(HOME_ALT_M, ambient_c)
+            self.rot[:, R_KT1] *= rho / rho_ref
+            self.rot[:, R_KT2] *= rho / rho_ref
+            self.rot[:, R_KQ] *= rho / rho_ref
+            self.p[P_RHO] = rho
         # an imported battery FMU in place of the built-in pack: the kernel runs its "external"
         # battery model and every physics step goes through the FMU's coupling
         self.external_battery = None
@@ -251,7 +279,7 @@ class Simulation:
             battery_soc=self.soc,
             battery_cells_series=int(self.p[P_BAT_NS]),
             battery_capacity_c=float(self.p[P_BAT_CAP]),
-            battery_temperature_c=25.0,
+            battery_temperature_c=self.battery_temperature_c,
             battery_cut_off=bool(aux[A_CUT] > 0.5),
             motor_speed_rad_s=x[X_ROTOR : X_ROTOR + 4].copy(),
             motor_current_a=aux[A_IMOT : A_IMOT + 4].copy(),
@@ -259,7 +287,31 @@ class Simulation:
             esc_input_current_a=aux[A_IESC : A_IESC + 4].copy(),
             rotor_thrust_n=aux[A_THRUST : A_THRUST + 4].copy(),
             rail_voltage_v=float(aux[A_VRAIL]),
+            motor_temperature_c=self.motor_temperatures_c(),
+            esc_temperature_c=self.esc_temperatures_c(),
         )
+
+    @property
+    def ambient_temperature_c(self) -> float:
+        """Air temperature [degC] of the thermal models."""
+        return float(self.p[P_T_AMB]) - KELVIN_OFFSET
+
+    @property
+    def battery_temperature_c(self) -> float:
+        """Pack temperature [degC] (the ambient's when the airframe has no thermal model)."""
+        return self.ambient_temperature_c + float(self.x[X_DT_BAT])
+
+    def motor_temperatures_c(self) -> np.ndarray:
+        """Winding temperature of each motor [degC], PX4 order."""
+        return self.ambient_temperature_c + self.x[X_DT_WINDING : X_DT_WINDING + N_ROTORS]
+
+    def motor_case_temperatures_c(self) -> np.ndarray:
+        """Case temperature of each motor [degC], PX4 order."""
+        return self.ambient_temperature_c + self.x[X_DT_CASE : X_DT_CASE + N_ROTORS]
+
+    def esc_temperatures_c(self) -> np.ndarray:
+        """Temperature of each ESC [degC], PX4 order."""
+        return self.ambient_temperature_c + self.x[X_DT_ESC : X_DT_ESC + N_ROTORS]
 
     def sample_sensors(self) -> SensorSample:
         """Sensor readings due at the current time (noise from the scenario's seeded generator).
@@ -304,7 +356,22 @@ class Simulation:
             "converter_stored_j": float(conv_stored) if self.choice.converter == "switched" else 0.0,
             "loads_j": float(x[X_E_LOADS]),
             "motors_total_j": float(per_motor.sum()),
+            "heat_to_ambient_j": float(x[X_E_HEAT_AMB]),
+            "heat_stored_j": self.heat_stored_j(),
         }
+
+    def heat_stored_j(self) -> float:
+        """Heat held in the thermal nodes above ambient [J]: sum of C dT."""
+        th = self.airframe.thermal
+        if th is None or self.p[P_THERMAL] < 0.5:
+            return 0.0
+        x = self.x
+        return float(
+            th.battery_heat_capacity_j_k * x[X_DT_BAT]
+            + th.motor_winding_heat_capacity_j_k * x[X_DT_WINDING : X_DT_WINDING + N_ROTORS].sum()
+            + th.motor_case_heat_capacity_j_k * x[X_DT_CASE : X_DT_CASE + N_ROTORS].sum()
+            + th.esc_heat_capacity_j_k * x[X_DT_ESC : X_DT_ESC + N_ROTORS].sum()
+        )
 
     def summary(self) -> dict[str, Any]:
         """Figures of the run so far (SI)."""
@@ -325,4 +392,6 @@ class Simulation:
             "touchdowns": int(self.aux[A_IMPACT_N]),
             "battery_cut_off": bool(self.aux[A_CUT] > 0.5),
             "brownout_steps": int(self.aux[A_BROWNOUT]),
+            "max_battery_temperature_c": round(self.ambient_temperature_c + float(self.aux[A_DT_BAT_MAX]), 3),
+            "max_motor_temperature_c": round(self.ambient_temperature_c + float(self.aux[A_DT_MOT_MAX]), 3),
         }

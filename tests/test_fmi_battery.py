@@ -56,7 +56,8 @@ def _pack_start() -> dict[str, float]:
 def _doc(name: str, log: Path | None, fmu: str | None = None, autopilot: bool = False, **fmu_fields) -> dict:
     doc = {
         "scenario": {"name": name, "airframe": "iris", "fidelity": 3, "duration_s": 4.0},
-        "powertrain": {"battery": "shepherd", "initial_soc": SOC0},
+        # thermal off: the FMU pack has no temperature law, the built-in one would (test_thermal)
+        "powertrain": {"battery": "shepherd", "initial_soc": SOC0, "thermal": False},
         "initial": {"position_ned_m": [0.0, 0.0, 0.0], "on_ground": True},
         "input": {
             "mode": "schedule",

@@ -31,6 +31,7 @@ from vehicle.layout import (
     P_MOTOR_L,
     P_MOTOR_R,
     P_MOTOR_TC,
+    P_THERMAL,
     R_J,
     R_KQ,
     X_CURRENT,
@@ -46,6 +47,7 @@ IDEAL_SOURCE = ModelChoice(motor="dc", battery="ideal", converter="none")
 def _arrays(airframe: Airframe, throttle: float):
     """Free-floating vehicle (no gravity, no ground) with all four ESCs at ``throttle``."""
     p, rot, s, v = build_parameters(airframe, IDEAL_SOURCE)
+    p[P_THERMAL] = 0.0  # the closed forms hold the winding resistance constant (thermal: test_thermal)
     p[P_GRAVITY] = 0.0
     p[P_CONTACT] = 0.0
     p[P_ARMED] = 1.0

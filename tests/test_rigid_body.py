@@ -31,6 +31,7 @@ from vehicle.layout import (
     P_INERTIA,
     P_MASS,
     P_MINV,
+    P_THERMAL,
     X_CURRENT,
     X_OMEGA,
     X_POS,
@@ -48,6 +49,7 @@ FIDELITY_2 = ModelChoice(motor="dc", battery="ideal", converter="none")
 
 def _arrays(airframe: Airframe, position=(0.0, 0.0, -100.0), on_ground=False, attitude=(0.0, 0.0, 0.0)):
     p, rot, ocv_soc, ocv_v = build_parameters(airframe, FIDELITY_2)
+    p[P_THERMAL] = 0.0  # the closed forms hold the winding resistance constant (thermal: test_thermal)
     x = initial_state(position, attitude_euler_rad=attitude)
     aux = initial_aux(p, ocv_soc, ocv_v, on_ground)
     return x, aux, p, rot, ocv_soc, ocv_v

@@ -18,12 +18,38 @@ import numpy as np
 
 from common.schema import INVALID, REQUIRED, FieldSpec, Range, not_text, resolve
 from common.units import RPM_PER_RAD_S
+from powertrain.thermal import GAS_CONSTANT, KELVIN_OFFSET
 from vehicle.layout import BATTERY_MODELS, MOTOR_MODELS, N_ROTORS
 
 
 class AirframeError(ValueError):
     """A malformed airframe file; the message names the file and every bad field."""
 
+
+# [thermal]: (key, unit, low, high); optional as a section, complete when given
+_THERMAL_ROWS: tuple[tuple[str, str, float, float], ...] = (
+    ("battery_heat_capacity", "J/K", 1.0, 1e6),
+    ("battery_conductance_still", "W/K", 1e-4, 1e3),
+    ("battery_conductance_forced", "W/K", 0.0, 1e3),
+    ("battery_wash_exposure", "-", 0.0, 1.0),
+    ("battery_reference_temperature", "degC", -40.0, 80.0),
+    ("battery_r0_activation_energy", "J/mol", 0.0, 2e5),
+    ("battery_rc_activation_energy", "J/mol", 0.0, 2e5),
+    ("battery_capacity_temperature_coefficient", "1/K", 0.0, 0.05),
+    ("battery_capacity_min_fraction", "-", 0.01, 1.0),
+    ("motor_winding_heat_capacity", "J/K", 0.01, 1e5),
+    ("motor_case_heat_capacity", "J/K", 0.01, 1e5),
+    ("motor_winding_case_conductance", "W/K", 1e-4, 1e3),
+    ("motor_case_conductance_still", "W/K", 1e-4, 1e3),
+    ("motor_case_conductance_forced", "W/K", 0.0, 1e3),
+    ("motor_resistance_temperature_coefficient", "1/K", 0.0, 0.01),
+    ("motor_reference_temperature", "degC", -40.0, 80.0),
+    ("esc_heat_capacity", "J/K", 0.01, 1e5),
+    ("esc_conductance_still", "W/K", 1e-4, 1e3),
+    ("esc_conductance_forced", "W/K", 0.0, 1e3),
+    ("esc_wash_exposure", "-", 0.0, 1.0),
+)
+_THERMAL_FIELDS = tuple(("thermal", k, u, "f", lo, hi, False) for k, u, lo, hi in _THERMAL_ROWS)
 
 # (section, key, unit, kind, low, high, required). kind: "f" float, "i" int, "v3" 3-vector,
 # "list" list of floats. Ranges are physical plausibility bounds, not design limits.
@@ -72,6 +98,9 @@ _FIELDS: tuple[tuple[str, str, str, str, float, float, bool], ...] = (
     ("converter", "inductor_resistance", "ohm", "f", 0.0, 100.0, True),
     ("converter", "switching_frequency", "Hz", "f", 1.0, 1e7, True),
     ("converter", "substeps_per_period", "-", "i", 4, 10000, True),
+    ("propeller", "air_density", "kg/m^3", "f", 0.1, 2.0, False),
+    # [thermal] (powertrain/thermal.py): all of it or none (none: no thermal model)
+    *_THERMAL_FIELDS,
 )
 
 
@@ -97,6 +126,7 @@ class Propeller:
     thrust_quadratic: float  # [N s^2/rad^2]
     torque_quadratic: float  # [N m s^2/rad^2]
     spin_inertia_kg_m2: float
+    air_density_kg_m3: float | None = None  # the density the coefficients hold at (None: not given)
 
 
 @dataclass(frozen=True)
@@ -151,6 +181,63 @@ class Converter:
 
 
 @dataclass(frozen=True)
+class Thermal:
+    """The [thermal] section in SI (temperatures [K], activation energies as E_a / R [K])."""
+
+    battery_heat_capacity_j_k: float
+    battery_conductance_still_w_k: float
+    battery_conductance_forced_w_k: float  # at 1 m/s, grows as sqrt(speed)
+    battery_wash_exposure: float
+    battery_reference_temperature_k: float
+    battery_r0_activation_temperature_k: float
+    battery_rc_activation_temperature_k: float
+    battery_capacity_temperature_coefficient: float  # [1/K]
+    battery_capacity_min_fraction: float
+    motor_winding_heat_capacity_j_k: float
+    motor_case_heat_capacity_j_k: float
+    motor_winding_case_conductance_w_k: float
+    motor_case_conductance_still_w_k: float
+    motor_case_conductance_forced_w_k: float
+    motor_resistance_temperature_coefficient: float  # [1/K]
+    motor_reference_temperature_k: float
+    esc_heat_capacity_j_k: float
+    esc_conductance_still_w_k: float
+    esc_conductance_forced_w_k: float
+    esc_wash_exposure: float
+
+
+def _thermal_from_values(values: dict[str, Any]) -> Thermal:
+    """The [thermal] section's checked values (file units) as a :class:`Thermal` (SI)."""
+    v = {k: values[f"thermal.{k}"] for k, *_ in _THERMAL_ROWS}
+    for k in ("battery_reference_temperature", "motor_reference_temperature"):
+        v[k] = v[k] + KELVIN_OFFSET
+    for k in ("battery_r0_activation_energy", "battery_rc_activation_energy"):
+        v[k] = v[k] / GAS_CONSTANT
+    return Thermal(
+        battery_heat_capacity_j_k=v["battery_heat_capacity"],
+        battery_conductance_still_w_k=v["battery_conductance_still"],
+        battery_conductance_forced_w_k=v["battery_conductance_forced"],
+        battery_wash_exposure=v["battery_wash_exposure"],
+        battery_reference_temperature_k=v["battery_reference_temperature"],
+        battery_r0_activation_temperature_k=v["battery_r0_activation_energy"],
+        battery_rc_activation_temperature_k=v["battery_rc_activation_energy"],
+        battery_capacity_temperature_coefficient=v["battery_capacity_temperature_coefficient"],
+        battery_capacity_min_fraction=v["battery_capacity_min_fraction"],
+        motor_winding_heat_capacity_j_k=v["motor_winding_heat_capacity"],
+        motor_case_heat_capacity_j_k=v["motor_case_heat_capacity"],
+        motor_winding_case_conductance_w_k=v["motor_winding_case_conductance"],
+        motor_case_conductance_still_w_k=v["motor_case_conductance_still"],
+        motor_case_conductance_forced_w_k=v["motor_case_conductance_forced"],
+        motor_resistance_temperature_coefficient=v["motor_resistance_temperature_coefficient"],
+        motor_reference_temperature_k=v["motor_reference_temperature"],
+        esc_heat_capacity_j_k=v["esc_heat_capacity"],
+        esc_conductance_still_w_k=v["esc_conductance_still"],
+        esc_conductance_forced_w_k=v["esc_conductance_forced"],
+        esc_wash_exposure=v["esc_wash_exposure"],
+    )
+
+
+@dataclass(frozen=True)
 class Load:
     name: str
     power_w: float
@@ -174,6 +261,7 @@ class Airframe:
     converter: Converter
     loads: tuple[Load, ...]
     sources: dict[str, str]
+    thermal: Thermal | None = None  # None: the file has no [thermal] section (no thermal model)
 
     @property
     def total_load_power_w(self) -> float:
@@ -387,6 +475,10 @@ def load_airframe(source: str | Path) -> Airframe:
             loads.append(Load(name, ld["power"] or 0.0, ld["resistance"] or 0.0))
 
     errors.extend(f"{label}: {problem}" for problem in _physics_problems(values, rotors))
+    given = [k for k, *_ in _THERMAL_ROWS if f"thermal.{k}" in values]
+    if given and len(given) < len(_THERMAL_ROWS) and not errors:
+        missing = [k for k, *_ in _THERMAL_ROWS if f"thermal.{k}" not in values]
+        err(f"thermal: {', '.join('thermal.' + m for m in missing)} missing (give the whole section or none)")
 
     if errors:
         raise AirframeError("\n".join(errors))
@@ -435,6 +527,7 @@ def load_airframe(source: str | Path) -> Airframe:
             values["propeller.thrust_quadratic"],
             values["propeller.torque_quadratic"],
             values["propeller.spin_inertia"],
+            values.get("propeller.air_density"),
         ),
         motor=Motor(
             motor_model,
@@ -459,4 +552,5 @@ def load_airframe(source: str | Path) -> Airframe:
         ),
         loads=tuple(loads),
         sources=sources,
+        thermal=_thermal_from_values(values) if given else None,
     )

@@ -25,6 +25,8 @@ import numpy as np
 from common.jit import njit
 from powertrain.battery import (
     BATTERY_IDEAL,
+    BATTERY_SHEPHERD,
+    BATTERY_THEVENIN,
     open_circuit_voltage,
     rc_branch_derivative,
     state_of_charge,
@@ -33,12 +35,24 @@ from powertrain.bus import bus_voltage
 from powertrain.dcdc import averaged_input_load, converter_duty, rail_load_current, switched_substep
 from powertrain.esc import esc_duty, esc_input_power
 from powertrain.motor import friction_torque, ideal_motor_torque, rl_exact_step
+from powertrain.thermal import (
+    MAX_TEMPERATURE_RISE_K,
+    arrhenius_factor,
+    capacity_fraction,
+    convective_conductance,
+    copper_resistance_factor,
+    rotor_wash_speed,
+    usable_soc,
+)
 from vehicle.contact import resolve_ground_contact
 from vehicle.layout import (
     A_ACC,
     A_ALT_MAX,
+    A_BAT_HEAT,
     A_BROWNOUT,
     A_CUT,
+    A_DT_BAT_MAX,
+    A_DT_MOT_MAX,
     A_DUTY,
     A_IBAT,
     A_IESC,
@@ -58,17 +72,26 @@ from vehicle.layout import (
     P_BAT_C1,
     P_BAT_C2,
     P_BAT_CAP,
+    P_BAT_CAP_MIN,
+    P_BAT_CAP_TC,
     P_BAT_CUT_DELAY,
+    P_BAT_G_FORCED,
+    P_BAT_G_STILL,
+    P_BAT_HEAT_C,
     P_BAT_K,
     P_BAT_MODEL,
     P_BAT_NS,
     P_BAT_R0,
+    P_BAT_R0_TA,
     P_BAT_R1,
     P_BAT_R2,
+    P_BAT_RC_TA,
     P_BAT_SOC0,
+    P_BAT_T_REF,
     P_BAT_VIDEAL,
     P_BAT_VMAX,
     P_BAT_VMIN,
+    P_BAT_WASH,
     P_CM,
     P_CONTACT,
     P_CONV_C,
@@ -80,12 +103,17 @@ from vehicle.layout import (
     P_CONV_NSUB,
     P_CONV_RL,
     P_CONV_VSET,
+    P_DISC_AREA,
     P_DRAG_LIN,
     P_DRAG_QUAD,
     P_ESC_CONST_I,
     P_ESC_ETA,
+    P_ESC_G_FORCED,
+    P_ESC_G_STILL,
+    P_ESC_HEAT_C,
     P_ESC_VMIN,
     P_ESC_VREF,
+    P_ESC_WASH,
     P_EXT_FORCE,
     P_GRAVITY,
     P_IDEAL_TMAX,
@@ -94,12 +122,22 @@ from vehicle.layout import (
     P_LOAD_R,
     P_MASS,
     P_MINV,
+    P_MOT_ALPHA,
+    P_MOT_CC,
+    P_MOT_CW,
+    P_MOT_G_FORCED,
+    P_MOT_G_STILL,
+    P_MOT_G_WC,
+    P_MOT_T_REF,
     P_MOTOR_B,
     P_MOTOR_KE,
     P_MOTOR_L,
     P_MOTOR_MODEL,
     P_MOTOR_R,
     P_MOTOR_TC,
+    P_RHO,
+    P_T_AMB,
+    P_THERMAL,
     P_WIND,
     R_J,
     R_KQ,
@@ -109,6 +147,10 @@ from vehicle.layout import (
     R_SPIN,
     X_CHARGE,
     X_CURRENT,
+    X_DT_BAT,
+    X_DT_CASE,
+    X_DT_ESC,
+    X_DT_WINDING,
     X_E_AERO,
     X_E_BLOSS,
     X_E_CHEM,
@@ -118,6 +160,7 @@ from vehicle.layout import (
     X_E_ESC_IN,
     X_E_ESC_LOSS,
     X_E_FRICTION,
+    X_E_HEAT_AMB,
     X_E_LOADS,
     X_E_MOT_IN,
     X_E_SHAFT,
@@ -145,8 +188,10 @@ N_MECH = 17
 # powers integrated alongside it: friction (4) and aerodynamic shaft work (4)
 N_MECH_POWER = 2 * N_ROTORS
 # work buffer of one physics step: torques and thrust speeds (8), RK4 start, stages and trial
-# state (6 x 17), stage powers (4 x 8)
-SCRATCH_SIZE = 8 + 6 * N_MECH + 4 * N_MECH_POWER
+# state (6 x 17), stage powers (4 x 8), the loss accumulators at the start of the step (the heat
+# of the thermal nodes: battery 1, copper 4, friction 4, ESC 4)
+N_HEAT = 1 + 3 * N_ROTORS
+SCRATCH_SIZE = 8 + 6 * N_MECH + 4 * N_MECH_POWER + N_HEAT
 
 
 @njit
@@ -309,8 +354,22 @@ def _electrical_step(
     battery_model = int(p[P_BAT_MODEL])
     converter_model = int(p[P_CONV_MODEL])
     ns = p[P_BAT_NS]
-    r_series = p[P_BAT_R0] if battery_model != BATTERY_IDEAL else 0.0
+    # temperature laws (powertrain/thermal.py) at the start-of-step temperatures: the nodes move
+    # on time constants of seconds, the step is a millisecond
+    thermal = p[P_THERMAL] > 0.5
+    f_r0 = 1.0
+    f_rc = 1.0
+    f_cap = 1.0
+    if thermal and (battery_model == BATTERY_SHEPHERD or battery_model == BATTERY_THEVENIN):
+        t_bat = p[P_T_AMB] + x[X_DT_BAT]
+        f_r0 = arrhenius_factor(t_bat, p[P_BAT_T_REF], p[P_BAT_R0_TA])
+        f_rc = arrhenius_factor(t_bat, p[P_BAT_T_REF], p[P_BAT_RC_TA])
+        f_cap = capacity_fraction(t_bat, p[P_BAT_T_REF], p[P_BAT_CAP_TC], p[P_BAT_CAP_MIN])
+    r_series = p[P_BAT_R0] * f_r0 if battery_model != BATTERY_IDEAL else 0.0
+    r_b1 = p[P_BAT_R1] * f_rc
+    r_b2 = p[P_BAT_R2] * f_rc
     r_m = p[P_MOTOR_R]
+    t_winding_ref = p[P_MOT_T_REF] - p[P_T_AMB]  # the winding's reference as a rise above ambient
     l_m = p[P_MOTOR_L]
     ke = p[P_MOTOR_KE]
     eta_esc = p[P_ESC_ETA]
@@ -343,7 +402,7 @@ def _electrical_step(
         aux[A_DUTY + k] = 0.0
 
     for sub in range(n_sub):
-        soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
+        soc = usable_soc(state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP]), f_cap)
         ocv = open_circuit_voltage(
             battery_model, soc, ns, p[P_BAT_VIDEAL], p[P_BAT_VMAX], p[P_BAT_K], ocv_soc, ocv_v
         )
@@ -405,16 +464,19 @@ def _electrical_step(
             else:
                 emf_m = ke * w if motor_model == MOTOR_DC else 0.0
                 i0 = x[X_CURRENT + k]
+                r_mk = r_m
+                if thermal:  # copper winding resistance at the winding temperature
+                    r_mk = r_m * copper_resistance_factor(x[X_DT_WINDING + k] - t_winding_ref, p[P_MOT_ALPHA])
                 if d <= 0.0:
                     # bridge off: the winding is open once the current has decayed through the diodes
-                    i1, i_mean, i_sq = rl_exact_step(i0, -emf_m, r_m, l_m, dts)
+                    i1, i_mean, i_sq = rl_exact_step(i0, -emf_m, r_mk, l_m, dts)
                     p_out = 0.0
                     v_m = 0.0
                 else:
-                    i1, i_mean, i_sq = rl_exact_step(i0, v_m - emf_m, r_m, l_m, dts)
+                    i1, i_mean, i_sq = rl_exact_step(i0, v_m - emf_m, r_mk, l_m, dts)
                     p_out = v_m * i_mean
                 x[X_CURRENT + k] = i1
-                x[X_E_COPPER + k] += r_m * i_sq
+                x[X_E_COPPER + k] += r_mk * i_sq
                 x[X_E_SHAFT + k] += emf_m * i_mean * dts
                 motor_torque[k] += ke * i_mean * dts / dt
                 if motor_model == MOTOR_DC_LOCKED:
@@ -486,12 +548,12 @@ def _electrical_step(
         x[X_E_TERM] += v_bus * i_bat * dts
         loss = r_series * i_bat * i_bat
         if battery_model != BATTERY_IDEAL:
-            if p[P_BAT_R1] > 0.0:
-                loss += x[X_RC] * x[X_RC] / p[P_BAT_R1]
-                x[X_RC] += rc_branch_derivative(i_bat, x[X_RC], p[P_BAT_R1], p[P_BAT_C1]) * dts
-            if p[P_BAT_R2] > 0.0:
-                loss += x[X_RC + 1] * x[X_RC + 1] / p[P_BAT_R2]
-                x[X_RC + 1] += rc_branch_derivative(i_bat, x[X_RC + 1], p[P_BAT_R2], p[P_BAT_C2]) * dts
+            if r_b1 > 0.0:
+                loss += x[X_RC] * x[X_RC] / r_b1
+                x[X_RC] += rc_branch_derivative(i_bat, x[X_RC], r_b1, p[P_BAT_C1]) * dts
+            if r_b2 > 0.0:
+                loss += x[X_RC + 1] * x[X_RC + 1] / r_b2
+                x[X_RC + 1] += rc_branch_derivative(i_bat, x[X_RC + 1], r_b2, p[P_BAT_C2]) * dts
         x[X_E_BLOSS] += loss * dts
 
         i_bat_mean += i_bat * dts / dt
@@ -511,7 +573,7 @@ def _electrical_step(
 
     # pack protection: terminal cell voltage below the minimum for longer than the delay
     if battery_model != BATTERY_IDEAL and not cut:
-        soc = state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP])
+        soc = usable_soc(state_of_charge(p[P_BAT_SOC0], x[X_CHARGE], p[P_BAT_CAP]), f_cap)
         if v_min_step / ns < p[P_BAT_VMIN] or soc <= 0.0:
             aux[A_LOW_T] += dt
         else:
@@ -541,6 +603,14 @@ def physics_step(
     # every buffer is a view into ``scratch`` (see SCRATCH_SIZE): nothing is allocated per step
     motor_torque = scratch[0:4]
     thrust_speed = scratch[4:8]
+    heat0 = scratch[SCRATCH_SIZE - N_HEAT : SCRATCH_SIZE]
+    thermal = p[P_THERMAL] > 0.5
+    if thermal:
+        heat0[0] = x[X_E_BLOSS]
+        for k in range(N_ROTORS):
+            heat0[1 + k] = x[X_E_COPPER + k]
+            heat0[1 + N_ROTORS + k] = x[X_E_FRICTION + k]
+            heat0[1 + 2 * N_ROTORS + k] = x[X_E_ESC_LOSS + k]
     _electrical_step(x, aux, p, rot, ocv_soc, ocv_v, t_s, dt, motor_torque, thrust_speed)
     use_thrust_speed = int(p[P_MOTOR_MODEL]) == MOTOR_DC_LOCKED
 
@@ -594,6 +664,62 @@ def physics_step(
         aux[A_THRUST + k] = rotor_thrust(w_t, rot[k, R_KT1], rot[k, R_KT2])
     if -x[X_POS + 2] > aux[A_ALT_MAX]:
         aux[A_ALT_MAX] = -x[X_POS + 2]
+    if thermal:
+        thermal_step(x, aux, p, dt, heat0)
+
+
+@njit
+def thermal_step(x: np.ndarray, aux: np.ndarray, p: np.ndarray, dt: float, heat0: np.ndarray) -> None:
+    """Advance the thermal nodes over ``dt`` [s] (explicit Euler: every node's time constant is
+    seconds or more) with the heat of the step's losses: the increments of the loss accumulators
+    since ``heat0`` [J]. Battery: the R0 and RC losses; motor winding: copper; motor case: bearing,
+    windage and iron (the friction torque's work); ESC: its conversion loss. The heat convected to
+    the air is counted in ``energy_heat_to_ambient``, so the bookkeeping closes exactly.
+    """
+    vax = x[X_VEL] - p[P_WIND]
+    vay = x[X_VEL + 1] - p[P_WIND + 1]
+    vaz = x[X_VEL + 2] - p[P_WIND + 2]
+    v_air_sq = vax * vax + vay * vay + vaz * vaz
+    wash_mean = 0.0
+    to_air = 0.0
+    rise_motor_max = -1e30
+    for k in range(N_ROTORS):
+        v_i = rotor_wash_speed(aux[A_THRUST + k], p[P_RHO], p[P_DISC_AREA])
+        wash_mean += v_i / N_ROTORS
+        # motor k: winding and case, the case in its own rotor's wash
+        g_case = convective_conductance(p[P_MOT_G_STILL], p[P_MOT_G_FORCED], math.sqrt(v_air_sq + v_i * v_i))
+        dtw = x[X_DT_WINDING + k]
+        dtc = x[X_DT_CASE + k]
+        q_wc = p[P_MOT_G_WC] * (dtw - dtc) * dt
+        q_air = g_case * dtc * dt
+        x[X_DT_WINDING + k] = dtw + ((x[X_E_COPPER + k] - heat0[1 + k]) - q_wc) / p[P_MOT_CW]
+        q_friction = x[X_E_FRICTION + k] - heat0[1 + N_ROTORS + k]
+        x[X_DT_CASE + k] = dtc + (q_friction + q_wc - q_air) / p[P_MOT_CC]
+        to_air += q_air
+        # ESC k on the arm, in a share of the wash
+        v_e = p[P_ESC_WASH] * v_i
+        g_esc = convective_conductance(p[P_ESC_G_STILL], p[P_ESC_G_FORCED], math.sqrt(v_air_sq + v_e * v_e))
+        q_air = g_esc * x[X_DT_ESC + k] * dt
+        x[X_DT_ESC + k] += ((x[X_E_ESC_LOSS + k] - heat0[1 + 2 * N_ROTORS + k]) - q_air) / p[P_ESC_HEAT_C]
+        to_air += q_air
+        if x[X_DT_WINDING + k] > MAX_TEMPERATURE_RISE_K:
+            x[X_DT_WINDING + k] = MAX_TEMPERATURE_RISE_K
+        if x[X_DT_WINDING + k] > rise_motor_max:
+            rise_motor_max = x[X_DT_WINDING + k]
+    v_b = p[P_BAT_WASH] * wash_mean
+    g_bat = convective_conductance(p[P_BAT_G_STILL], p[P_BAT_G_FORCED], math.sqrt(v_air_sq + v_b * v_b))
+    q_bat = x[X_E_BLOSS] - heat0[0]
+    q_air = g_bat * x[X_DT_BAT] * dt
+    x[X_DT_BAT] += (q_bat - q_air) / p[P_BAT_HEAT_C]
+    if x[X_DT_BAT] > MAX_TEMPERATURE_RISE_K:
+        x[X_DT_BAT] = MAX_TEMPERATURE_RISE_K
+    to_air += q_air
+    x[X_E_HEAT_AMB] += to_air
+    aux[A_BAT_HEAT] = q_bat / dt
+    if x[X_DT_BAT] > aux[A_DT_BAT_MAX]:
+        aux[A_DT_BAT_MAX] = x[X_DT_BAT]
+    if rise_motor_max > aux[A_DT_MOT_MAX]:
+        aux[A_DT_MOT_MAX] = rise_motor_max
 
 
 @njit

@@ -42,6 +42,13 @@ STATE_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("energy_converter_input", 1, "J"),
     ("energy_converter_loss", 1, "J"),
     ("energy_loads", 1, "J"),  # avionics rail loads
+    # thermal nodes (powertrain/thermal.py), as rises above the ambient temperature so that a zero
+    # state is a vehicle at ambient; their heat inputs are the loss accumulators above
+    ("battery_temperature_rise", 1, "K"),
+    ("motor_winding_temperature_rise", N_ROTORS, "K"),
+    ("motor_case_temperature_rise", N_ROTORS, "K"),
+    ("esc_temperature_rise", N_ROTORS, "K"),
+    ("energy_heat_to_ambient", 1, "J"),  # heat convected from every node to the air
 )
 STATE_LAYOUT = Layout(STATE_FIELDS)
 STATE = STATE_LAYOUT.offsets
@@ -75,6 +82,11 @@ X_E_AERO = _s("energy_rotor_aero")
 X_E_CONV_IN = _s("energy_converter_input")
 X_E_CONV_LOSS = _s("energy_converter_loss")
 X_E_LOADS = _s("energy_loads")
+X_DT_BAT = _s("battery_temperature_rise")
+X_DT_WINDING = _s("motor_winding_temperature_rise")
+X_DT_CASE = _s("motor_case_temperature_rise")
+X_DT_ESC = _s("esc_temperature_rise")
+X_E_HEAT_AMB = _s("energy_heat_to_ambient")
 
 # --- parameter vector p: scalars of the models ---------------------------------------------------
 PARAM_FIELDS: tuple[tuple[str, int, str], ...] = (
@@ -127,6 +139,31 @@ PARAM_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("load_resistance", 1, "ohm"),  # resistive loads on the rail (<= 0: none)
     ("armed", 1, "bool"),
     ("ground_contact", 1, "bool"),
+    # thermal models (powertrain/thermal.py; the airframe's [thermal] section, 0 = off)
+    ("thermal_enabled", 1, "bool"),
+    ("ambient_temperature", 1, "K"),
+    ("air_density", 1, "kg/m^3"),  # for the rotor wash speed
+    ("rotor_disc_area", 1, "m^2"),
+    ("battery_heat_capacity", 1, "J/K"),
+    ("battery_conductance_still", 1, "W/K"),  # natural convection
+    ("battery_conductance_forced", 1, "W/K"),  # forced, at 1 m/s; grows as sqrt(speed)
+    ("battery_wash_exposure", 1, "-"),  # share of the mean rotor wash speed the pack sees
+    ("battery_reference_temperature", 1, "K"),  # of the resistances and the capacity
+    ("battery_r0_activation_temperature", 1, "K"),  # E_a / R of the ohmic resistance
+    ("battery_rc_activation_temperature", 1, "K"),  # E_a / R of the polarisation branches
+    ("battery_capacity_temperature_coefficient", 1, "1/K"),  # usable-capacity loss below the reference
+    ("battery_capacity_min_fraction", 1, "-"),
+    ("motor_winding_heat_capacity", 1, "J/K"),
+    ("motor_case_heat_capacity", 1, "J/K"),
+    ("motor_winding_case_conductance", 1, "W/K"),
+    ("motor_case_conductance_still", 1, "W/K"),
+    ("motor_case_conductance_forced", 1, "W/K"),  # at 1 m/s of the motor's own rotor wash
+    ("motor_resistance_temperature_coefficient", 1, "1/K"),  # copper 0.00393
+    ("motor_reference_temperature", 1, "K"),  # of the winding resistance
+    ("esc_heat_capacity", 1, "J/K"),
+    ("esc_conductance_still", 1, "W/K"),
+    ("esc_conductance_forced", 1, "W/K"),
+    ("esc_wash_exposure", 1, "-"),
 )
 PARAM_LAYOUT = Layout(PARAM_FIELDS)
 PARAM = PARAM_LAYOUT.offsets
@@ -184,6 +221,30 @@ P_LOAD_P = _p("load_power")
 P_LOAD_R = _p("load_resistance")
 P_ARMED = _p("armed")
 P_CONTACT = _p("ground_contact")
+P_THERMAL = _p("thermal_enabled")
+P_T_AMB = _p("ambient_temperature")
+P_RHO = _p("air_density")
+P_DISC_AREA = _p("rotor_disc_area")
+P_BAT_HEAT_C = _p("battery_heat_capacity")
+P_BAT_G_STILL = _p("battery_conductance_still")
+P_BAT_G_FORCED = _p("battery_conductance_forced")
+P_BAT_WASH = _p("battery_wash_exposure")
+P_BAT_T_REF = _p("battery_reference_temperature")
+P_BAT_R0_TA = _p("battery_r0_activation_temperature")
+P_BAT_RC_TA = _p("battery_rc_activation_temperature")
+P_BAT_CAP_TC = _p("battery_capacity_temperature_coefficient")
+P_BAT_CAP_MIN = _p("battery_capacity_min_fraction")
+P_MOT_CW = _p("motor_winding_heat_capacity")
+P_MOT_CC = _p("motor_case_heat_capacity")
+P_MOT_G_WC = _p("motor_winding_case_conductance")
+P_MOT_G_STILL = _p("motor_case_conductance_still")
+P_MOT_G_FORCED = _p("motor_case_conductance_forced")
+P_MOT_ALPHA = _p("motor_resistance_temperature_coefficient")
+P_MOT_T_REF = _p("motor_reference_temperature")
+P_ESC_HEAT_C = _p("esc_heat_capacity")
+P_ESC_G_STILL = _p("esc_conductance_still")
+P_ESC_G_FORCED = _p("esc_conductance_forced")
+P_ESC_WASH = _p("esc_wash_exposure")
 
 # --- rotor table: one row per rotor (PX4 order) ---------------------------------------------------
 ROTOR_FIELDS: tuple[tuple[str, int, str], ...] = (
@@ -227,6 +288,9 @@ AUX_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("altitude_max_run", 1, "m"),
     ("brownout_steps", 1, "-"),
     ("throttle", N_ROTORS, "-"),  # commanded throttle 0..1 (input, PX4 order)
+    ("battery_temperature_max_run", 1, "K"),  # rise above ambient, highest so far
+    ("motor_temperature_max_run", 1, "K"),  # hottest winding's rise above ambient, highest so far
+    ("battery_heat_power", 1, "W"),  # pack losses of the last step
 )
 AUX_LAYOUT = Layout(AUX_FIELDS)
 AUX = AUX_LAYOUT.offsets
@@ -258,6 +322,9 @@ A_VBUS_MIN_RUN = _a("bus_voltage_min_run")
 A_ALT_MAX = _a("altitude_max_run")
 A_BROWNOUT = _a("brownout_steps")
 A_THROTTLE = _a("throttle")
+A_DT_BAT_MAX = _a("battery_temperature_max_run")
+A_DT_MOT_MAX = _a("motor_temperature_max_run")
+A_BAT_HEAT = _a("battery_heat_power")
 
 MOTOR_MODELS = {"ideal": 0, "dc": 1, "dc_locked": 2}
 BATTERY_MODELS = {"ideal": 0, "shepherd": 1, "thevenin": 2, "external": 3}

@@ -15,6 +15,7 @@ import numpy as np
 from powertrain.battery import open_circuit_voltage
 from powertrain.bus import bus_voltage
 from powertrain.dcdc import averaged_input_load
+from powertrain.thermal import KELVIN_OFFSET
 from vehicle.airframe import Airframe
 from vehicle.layout import (
     A_ON_GROUND,
@@ -28,17 +29,26 @@ from vehicle.layout import (
     P_BAT_C1,
     P_BAT_C2,
     P_BAT_CAP,
+    P_BAT_CAP_MIN,
+    P_BAT_CAP_TC,
     P_BAT_CUT_DELAY,
+    P_BAT_G_FORCED,
+    P_BAT_G_STILL,
+    P_BAT_HEAT_C,
     P_BAT_K,
     P_BAT_MODEL,
     P_BAT_NS,
     P_BAT_R0,
+    P_BAT_R0_TA,
     P_BAT_R1,
     P_BAT_R2,
+    P_BAT_RC_TA,
     P_BAT_SOC0,
+    P_BAT_T_REF,
     P_BAT_VIDEAL,
     P_BAT_VMAX,
     P_BAT_VMIN,
+    P_BAT_WASH,
     P_CM,
     P_CONTACT,
     P_CONV_C,
@@ -50,12 +60,17 @@ from vehicle.layout import (
     P_CONV_NSUB,
     P_CONV_RL,
     P_CONV_VSET,
+    P_DISC_AREA,
     P_DRAG_LIN,
     P_DRAG_QUAD,
     P_ESC_CONST_I,
     P_ESC_ETA,
+    P_ESC_G_FORCED,
+    P_ESC_G_STILL,
+    P_ESC_HEAT_C,
     P_ESC_VMIN,
     P_ESC_VREF,
+    P_ESC_WASH,
     P_EXT_FORCE,
     P_GRAVITY,
     P_IDEAL_TMAX,
@@ -64,12 +79,22 @@ from vehicle.layout import (
     P_LOAD_R,
     P_MASS,
     P_MINV,
+    P_MOT_ALPHA,
+    P_MOT_CC,
+    P_MOT_CW,
+    P_MOT_G_FORCED,
+    P_MOT_G_STILL,
+    P_MOT_G_WC,
+    P_MOT_T_REF,
     P_MOTOR_B,
     P_MOTOR_KE,
     P_MOTOR_L,
     P_MOTOR_MODEL,
     P_MOTOR_R,
     P_MOTOR_TC,
+    P_RHO,
+    P_T_AMB,
+    P_THERMAL,
     PARAM_SIZE,
     R_J,
     R_KQ,
@@ -97,6 +122,8 @@ class ModelChoice:
     initial_soc: float = 1.0
     # the paper library's speed controllers draw a constant current each (reference §5); 0 = physical
     replica_constant_draw_a: float = 0.0
+    # state of health (scenario [battery] soh): capacity x soh, resistances grown with the fade
+    battery_soh: float = 1.0
 
 
 def euler_to_quaternion(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
@@ -203,6 +230,14 @@ def build_parameters(
         p[P_BAT_C1] = bat.c1_f
         p[P_BAT_R2] = bat.r2_ohm
         p[P_BAT_C2] = bat.c2_f
+    if choice.battery_soh != 1.0:
+        # an aged pack: the capacity fades with the state of health and every resistance grows
+        # with the fade (RESISTANCE_GROWTH_PER_FADE; the RC capacitances are kept)
+        p[P_BAT_CAP] *= choice.battery_soh
+        grow = 1.0 + RESISTANCE_GROWTH_PER_FADE * (1.0 - choice.battery_soh)
+        p[P_BAT_R0] *= grow
+        p[P_BAT_R1] *= grow
+        p[P_BAT_R2] *= grow
     p[P_BAT_VMIN] = bat.cell_min_voltage_v
     p[P_BAT_CUT_DELAY] = bat.cutoff_delay_s
     conv = airframe.converter
@@ -220,6 +255,7 @@ def build_parameters(
     p[P_ARMED] = 0.0
     p[P_CONTACT] = 1.0
     p[P_EXT_FORCE : P_EXT_FORCE + 3] = 0.0
+    set_thermal_parameters(p, airframe)
 
     rot = np.zeros((len(airframe.rotors), ROTOR_SIZE))
     prop = airframe.propeller
@@ -231,6 +267,52 @@ def build_parameters(
         rot[i, R_KQ] = prop.torque_quadratic
         rot[i, R_J] = prop.spin_inertia_kg_m2
     return p, rot, np.ascontiguousarray(bat.ocv_soc), np.ascontiguousarray(bat.ocv_cell_v)
+
+
+# Resistance growth per unit of capacity fade: end of life is commonly put at 80 % of the rated
+# capacity or 200 % of the initial resistance (USABC battery test manual; IEEE 1188 for stationary
+# cells); taking the two together, 0.2 of fade doubles the resistance: 1 + 5 (1 - soh).
+RESISTANCE_GROWTH_PER_FADE = 5.0
+# [kg/m^3] ISA sea level: the rotor-wash density when the airframe gives no propeller.air_density
+ISA_SEA_LEVEL_DENSITY = 1.225
+
+
+def set_thermal_parameters(p: np.ndarray, airframe: Airframe, ambient_c: float | None = None) -> None:
+    """Write the airframe's [thermal] section into ``p`` (thermal off without one).
+
+    ``ambient_c`` [degC]: the air temperature (None: the battery's reference temperature, i.e. a
+    pack that starts where its resistances were measured).
+    """
+    th = airframe.thermal
+    prop = airframe.propeller
+    p[P_RHO] = prop.air_density_kg_m3 if prop.air_density_kg_m3 is not None else ISA_SEA_LEVEL_DENSITY
+    p[P_DISC_AREA] = math.pi * prop.diameter_m**2 / 4.0
+    if th is None:
+        p[P_THERMAL] = 0.0
+        p[P_T_AMB] = 25.0 + KELVIN_OFFSET if ambient_c is None else ambient_c + KELVIN_OFFSET
+        return
+    p[P_THERMAL] = 1.0
+    p[P_T_AMB] = th.battery_reference_temperature_k if ambient_c is None else ambient_c + KELVIN_OFFSET
+    p[P_BAT_HEAT_C] = th.battery_heat_capacity_j_k
+    p[P_BAT_G_STILL] = th.battery_conductance_still_w_k
+    p[P_BAT_G_FORCED] = th.battery_conductance_forced_w_k
+    p[P_BAT_WASH] = th.battery_wash_exposure
+    p[P_BAT_T_REF] = th.battery_reference_temperature_k
+    p[P_BAT_R0_TA] = th.battery_r0_activation_temperature_k
+    p[P_BAT_RC_TA] = th.battery_rc_activation_temperature_k
+    p[P_BAT_CAP_TC] = th.battery_capacity_temperature_coefficient
+    p[P_BAT_CAP_MIN] = th.battery_capacity_min_fraction
+    p[P_MOT_CW] = th.motor_winding_heat_capacity_j_k
+    p[P_MOT_CC] = th.motor_case_heat_capacity_j_k
+    p[P_MOT_G_WC] = th.motor_winding_case_conductance_w_k
+    p[P_MOT_G_STILL] = th.motor_case_conductance_still_w_k
+    p[P_MOT_G_FORCED] = th.motor_case_conductance_forced_w_k
+    p[P_MOT_ALPHA] = th.motor_resistance_temperature_coefficient
+    p[P_MOT_T_REF] = th.motor_reference_temperature_k
+    p[P_ESC_HEAT_C] = th.esc_heat_capacity_j_k
+    p[P_ESC_G_STILL] = th.esc_conductance_still_w_k
+    p[P_ESC_G_FORCED] = th.esc_conductance_forced_w_k
+    p[P_ESC_WASH] = th.esc_wash_exposure
 
 
 def initial_state(

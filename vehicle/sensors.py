@@ -36,6 +36,7 @@ import numpy as np
 from common.jit import njit
 from common.layout import Layout
 from common.schema import FieldSpec, Range, check_value
+from powertrain.thermal import KELVIN_OFFSET
 from vehicle.geomag import px4_wmm_field
 from vehicle.layout import (
     A_ACC,
@@ -44,7 +45,9 @@ from vehicle.layout import (
     A_VBUS,
     P_BAT_CAP,
     P_BAT_NS,
+    P_T_AMB,
     P_WIND,
+    X_DT_BAT,
     X_OMEGA,
     X_POS,
     X_QUAT,
@@ -67,7 +70,9 @@ from vehicle.world import (
 
 _KELVIN_OFFSET = 273.15  # [K] 0 degC
 _MAX_RATE_HZ = 1_000_000  # [Hz] a period must be at least 1 µs
-BATTERY_TEMPERATURE_C = 25.0  # [degC] the pack model has no thermal state (GroundTruth says the same)
+# [degC] a pack without a thermal model (the airframe has no [thermal] section) sits at the ambient,
+# which is this unless the scenario's [environment] temperature_c says otherwise
+BATTERY_TEMPERATURE_C = 25.0
 
 # --- truth vector: what the sensor model reads (SI; frames as in GroundTruth) ----------------------
 TRUTH_LAYOUT = Layout(
@@ -537,7 +542,7 @@ def truth_vector(x: np.ndarray, aux: np.ndarray, p: np.ndarray, tv: np.ndarray) 
     tv[TV_IBAT] = aux[A_IBAT]
     tv[TV_CAP] = p[P_BAT_CAP]
     tv[TV_CELLS] = p[P_BAT_NS]
-    tv[TV_TEMP] = BATTERY_TEMPERATURE_C
+    tv[TV_TEMP] = p[P_T_AMB] - KELVIN_OFFSET + x[X_DT_BAT]  # the pack node (powertrain/thermal.py)
     tv[TV_CUT] = 1.0 if aux[A_CUT] > 0.5 else 0.0
 
 

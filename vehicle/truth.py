@@ -7,7 +7,7 @@ Per-motor arrays are in PX4 motor order (0 front-right, 1 rear-left, 2 front-lef
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -40,3 +40,6 @@ class GroundTruth:
     esc_input_current_a: np.ndarray  # [A] (4,)
     rotor_thrust_n: np.ndarray  # [N] (4,)
     rail_voltage_v: float  # [V] avionics rail (DC/DC output); 0 without a converter
+    # thermal nodes (powertrain/thermal.py); NaN = not known (a snapshot built without them)
+    motor_temperature_c: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))  # winding [degC]
+    esc_temperature_c: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))  # [degC] (4,)

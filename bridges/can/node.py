@@ -47,7 +47,10 @@ from vehicle.layout import (
     P_BAT_CAP,
     P_BAT_NS,
     P_BAT_SOC0,
+    P_T_AMB,
     X_CHARGE,
+    X_DT_BAT,
+    X_DT_ESC,
     X_ROTOR,
 )
 
@@ -59,7 +62,6 @@ RATE_HZ = 50  # the task rate (ESC status); battery every 5th, node status every
 BATTERY_DIVIDER = 5
 NODE_STATUS_DIVIDER = 50
 NOMINAL_CELL_V = 3.7
-KELVIN = 273.15
 QUEUE_SIZE = 512
 MAX_DUTY = 0.2  # the sender thread's share of a core (of the GIL) while the simulation runs
 
@@ -135,6 +137,7 @@ class DroneCanNode:
                 [float(aux[A_IESC + k]) for k in range(N_ROTORS)],
                 [float(x[X_ROTOR + k]) for k in range(N_ROTORS)],
                 [float(aux[A_THROTTLE + k]) for k in range(N_ROTORS)],
+                [float(p[P_T_AMB] + x[X_DT_ESC + k]) for k in range(N_ROTORS)],
             )
         )
         if tick % BATTERY_DIVIDER == 0:
@@ -144,7 +147,8 @@ class DroneCanNode:
             soc0, cap = float(p[P_BAT_SOC0]), float(p[P_BAT_CAP])
             soc = min(1.0, max(0.0, soc0 - float(x[X_CHARGE]) / cap))
             full_wh = cap * float(p[P_BAT_NS]) * NOMINAL_CELL_V / 3600.0
-            self._put(("battery", v_bus, i_bat, float(aux[A_OCV]), soc, self._power_avg_w, full_wh))
+            t_bat = float(p[P_T_AMB] + x[X_DT_BAT])
+            self._put(("battery", v_bus, i_bat, float(aux[A_OCV]), soc, self._power_avg_w, full_wh, t_bat))
         if tick % NODE_STATUS_DIVIDER == 0:
             self._put(("status", time_us // 1_000_000))
 
@@ -185,13 +189,13 @@ class DroneCanNode:
 
         kind = item[0]
         if kind == "esc":
-            _, v_bus, i_esc, omega, throttle = item
+            _, v_bus, i_esc, omega, throttle, t_esc_k = item
             return [
                 dronecan.uavcan.equipment.esc.Status(
                     error_count=0,
                     voltage=v_bus,
                     current=i_esc[k],
-                    temperature=25.0 + KELVIN,
+                    temperature=t_esc_k[k],
                     rpm=int(round(abs(omega[k]) * RPM_PER_RAD_S)),
                     power_rating_pct=int(round(100.0 * min(1.0, max(0.0, throttle[k])))),
                     esc_index=k,
@@ -199,10 +203,10 @@ class DroneCanNode:
                 for k in range(N_ROTORS)
             ]
         if kind == "battery":
-            _, v_bus, i_bat, _ocv, soc, p_avg, full_wh = item
+            _, v_bus, i_bat, _ocv, soc, p_avg, full_wh, t_bat_k = item
             return [
                 dronecan.uavcan.equipment.power.BatteryInfo(
-                    temperature=25.0 + KELVIN,
+                    temperature=t_bat_k,
                     voltage=v_bus,
                     current=i_bat,
                     average_power_10sec=p_avg,

@@ -328,13 +328,15 @@ def esc_status(time_us: int, rpm: Any, voltage_v: Any, current_a: Any) -> Any:
     )
 
 
-def esc_info(time_us: int, counter: int, failed: Any, temperature_c: float) -> Any:
-    """ESC_INFO of motors 0..3: online bits, failure flags (ESC_FAILURE_GENERIC for a failed motor)."""
+def esc_info(time_us: int, counter: int, failed: Any, temperature_c: Any) -> Any:
+    """ESC_INFO of motors 0..3: online bits, failure flags (ESC_FAILURE_GENERIC for a failed motor),
+    temperature [degC] of each ESC (one number for all four, or four; NaN = unknown)."""
     info = sum(1 << k for k in range(4))
     flags = [ESC_FAILURE_GENERIC if f else 0 for f in failed]
-    t = _i16(temperature_c * 100.0) if math.isfinite(temperature_c) else 32767
+    temps = [float(temperature_c)] * 4 if isinstance(temperature_c, (int, float)) else list(temperature_c)
+    t = [_i16(c * 100.0) if math.isfinite(c) else 32767 for c in (float(v) for v in temps)]
     return esc_messages.MAVLink_esc_info_message(
-        0, time_us, counter & 0xFFFF, 4, ESC_CONNECTION_TYPE_PPM, info, flags, [0] * 4, [t] * 4
+        0, time_us, counter & 0xFFFF, 4, ESC_CONNECTION_TYPE_PPM, info, flags, [0] * 4, t
     )
 
 

@@ -944,7 +944,7 @@ class MavlinkEndpoint:
             unix_us=self._unix0_us + self._time_us,
             motor_rpm=[float(w) * RPM_PER_RAD_S for w in t.motor_speed_rad_s] if t is not None else [0.0] * 4,
             motor_failed=failed,
-            esc_temperature_c=math.nan,
+            esc_temperature_c=getattr(t, "esc_temperature_c", math.nan) if t is not None else math.nan,
             sysid=self.sysid,
             flight_sw_version=FLIGHT_SW_VERSION,
             # issue 12 streams: set-points, motor commands, IMU vibration, stick input

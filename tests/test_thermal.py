@@ -1,0 +1,181 @@
+"""Thermal models (powertrain/thermal.py, vehicle/kernel.py thermal_step) against analytic results.
+
+Lumped RC step response and the steady rise P R_th of the pack, the steady rise of the two-node motor
+network, the Arrhenius ratio of the pack resistance at two temperatures as the kernel's bus sees it,
+and the energy balance including heat over a flight.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from powertrain.thermal import (
+    KELVIN_OFFSET,
+    arrhenius_factor,
+    capacity_fraction,
+    isa_air_density,
+    lumped_step_response,
+    usable_soc,
+)
+from sitl.scenario import ScenarioError, scenario_from_dict
+from sitl.simulation import Simulation
+from vehicle.kernel import N_HEAT, thermal_step
+from vehicle.layout import (
+    A_IBAT,
+    A_OCV,
+    A_VBUS,
+    AUX_SIZE,
+    P_BAT_CAP,
+    P_BAT_G_STILL,
+    P_BAT_HEAT_C,
+    P_BAT_R0,
+    P_BAT_R1,
+    P_BAT_R2,
+    P_MOT_G_STILL,
+    P_MOT_G_WC,
+    R_KT2,
+    STATE_SIZE,
+    X_DT_BAT,
+    X_DT_CASE,
+    X_DT_WINDING,
+    X_E_BLOSS,
+    X_E_COPPER,
+)
+
+
+def _scenario(**sections):
+    doc = {
+        "scenario": {"airframe": "iris", "duration_s": 30.0},
+        "initial": {"position_ned_m": [0.0, 0.0, -20.0]},
+        "input": {"mode": "hover"},
+    }
+    doc.update(sections)
+    return scenario_from_dict(doc)
+
+
+def _still_air_params() -> np.ndarray:
+    """The iris parameters with the thermal model on, in still air (no wash: no thrust)."""
+    return Simulation(_scenario()).p.copy()
+
+
+def _heat_node(p: np.ndarray, power_w: float, t_end_s: float, dt: float, slot: int, rise_index: int):
+    """Feed ``power_w`` into the loss accumulator ``slot`` for ``t_end_s``; return the rise history."""
+    x = np.zeros(STATE_SIZE)
+    aux = np.zeros(AUX_SIZE)
+    heat0 = np.zeros(N_HEAT)
+    n = int(round(t_end_s / dt))
+    out = np.empty(n)
+    for i in range(n):
+        heat0[0] = x[X_E_BLOSS]
+        heat0[1:5] = x[X_E_COPPER : X_E_COPPER + 4]
+        heat0[5:] = 0.0
+        x[slot] += power_w * dt
+        thermal_step(x, aux, p, dt, heat0)
+        out[i] = x[rise_index]
+    return out
+
+
+def test_battery_node_is_a_lumped_rc_step_response():
+    """A constant heat step into the pack in still air: dT(t) = P R (1 - exp(-t / RC)), and the
+    steady rise is P R_th with R_th = 1 / G_still."""
+    p = _still_air_params()
+    power, dt = 5.0, 0.05
+    g, c = p[P_BAT_G_STILL], p[P_BAT_HEAT_C]
+    tau = c / g
+    history = _heat_node(p, power, 5.0 * tau, dt, X_E_BLOSS, X_DT_BAT)
+    t = dt * np.arange(1, history.size + 1)
+    expected = np.array([lumped_step_response(ti, power, g, c) for ti in t])
+    # explicit Euler at dt / tau = 1.5e-5: agreement to 1e-4 of the final rise
+    assert np.max(np.abs(history - expected)) < 1e-4 * power / g
+    steady = _heat_node(p, power, 20.0 * tau, 1.0, X_E_BLOSS, X_DT_BAT)[-1]
+    assert steady == pytest.approx(power / g, rel=1e-6)
+
+
+def test_motor_winding_steady_rise_is_power_times_the_series_thermal_resistance():
+    """Copper heat only: in the steady state the winding sits P (1/G_wc + 1/G_case) above ambient
+    and the case P / G_case."""
+    p = _still_air_params()
+    power = 3.0
+    r_wc, r_ca = 1.0 / p[P_MOT_G_WC], 1.0 / p[P_MOT_G_STILL]
+    x_hist = _heat_node(p, power, 20000.0, 0.5, X_E_COPPER, X_DT_WINDING)
+    assert x_hist[-1] == pytest.approx(power * (r_wc + r_ca), rel=1e-6)
+    case = _heat_node(p, power, 20000.0, 0.5, X_E_COPPER, X_DT_CASE)
+    assert case[-1] == pytest.approx(power * r_ca, rel=1e-6)
+
+
+def _series_resistance_at(ambient_c: float) -> float:
+    sim = Simulation(_scenario(environment={"temperature_c": ambient_c}))
+    sim.p[P_BAT_R1] = 0.0  # the ohmic part alone: the bus drop is R0(T) i exactly
+    sim.p[P_BAT_R2] = 0.0
+    sim.set_actuators([0.5] * 4, True)
+    sim.step(20)
+    return (sim.aux[A_OCV] - sim.aux[A_VBUS]) / sim.aux[A_IBAT]
+
+
+def test_pack_resistance_follows_arrhenius_between_two_temperatures():
+    """The bus drop per ampere at -10 degC over that at 25 degC is exp(T_a (1/T1 - 1/T2))."""
+    sim = Simulation(_scenario())
+    th = sim.airframe.thermal
+    cold, warm = _series_resistance_at(-10.0), _series_resistance_at(25.0)
+    t1, t2 = -10.0 + KELVIN_OFFSET, 25.0 + KELVIN_OFFSET
+    ratio = math.exp(th.battery_r0_activation_temperature_k * (1.0 / t1 - 1.0 / t2))
+    assert ratio > 2.0  # a cold pack sags: the law is not the identity
+    assert cold / warm == pytest.approx(ratio, rel=1e-3)
+    assert warm == pytest.approx(sim.p[P_BAT_R0], rel=1e-3)
+    assert arrhenius_factor(t1, t2, th.battery_r0_activation_temperature_k) == pytest.approx(ratio)
+
+
+def test_usable_capacity_falls_below_the_reference():
+    """0.5 %/K below 25 degC: 82.5 % at -10 degC; the usable SoC empties at that share."""
+    assert capacity_fraction(263.15, 298.15, 0.005, 0.5) == pytest.approx(0.825)
+    assert capacity_fraction(313.15, 298.15, 0.005, 0.5) == 1.0
+    assert usable_soc(1.0 - 0.825, 0.825) == pytest.approx(0.0, abs=1e-12)
+    assert usable_soc(1.0, 0.825) == 1.0
+
+
+def test_energy_balance_including_heat_closes_over_a_hover():
+    """Every loss heats a node; what the nodes hold plus what they gave the air is that heat."""
+    sim = Simulation(_scenario(environment={"temperature_c": 0.0}))
+    hp = sim.hover()
+    sim.set_actuators([hp.throttle] * 4, True)
+    sim.step(20000)
+    e = sim.energies()
+    heat_in = (
+        e["battery_loss_j"] + e["motor_copper_j"].sum() + e["motor_friction_j"].sum() + e["esc_loss_j"].sum()
+    )
+    assert heat_in > 500.0
+    assert e["heat_stored_j"] + e["heat_to_ambient_j"] == pytest.approx(heat_in, rel=1e-9)
+    s = sim.summary()
+    assert s["max_motor_temperature_c"] > 5.0  # 20 s at hover warm the windings several kelvin
+    assert 0.0 < s["max_battery_temperature_c"] < s["max_motor_temperature_c"]
+
+
+def test_cold_air_is_denser_and_scales_the_propeller():
+    warm = Simulation(_scenario(environment={"temperature_c": 11.83}))
+    cold = Simulation(_scenario(environment={"temperature_c": -10.0}))
+    assert warm.rot[0, R_KT2] == pytest.approx(1.3557e-5, rel=2e-3)  # ISA at 488 m: the file's 1.169
+    ratio = isa_air_density(488.0, -10.0) / isa_air_density(488.0, 11.83)
+    assert cold.rot[0, R_KT2] / warm.rot[0, R_KT2] == pytest.approx(ratio)
+
+
+def test_state_of_health_scales_capacity_and_resistance():
+    new = Simulation(_scenario())
+    aged = Simulation(_scenario(battery={"soh": 0.8}))
+    assert aged.p[P_BAT_CAP] == pytest.approx(0.8 * new.p[P_BAT_CAP])
+    assert aged.p[P_BAT_R0] == pytest.approx(2.0 * new.p[P_BAT_R0])
+
+
+@pytest.mark.parametrize(
+    ("section", "bad", "field"),
+    [
+        ("environment", {"temperature_c": 99.0}, "environment.temperature_c"),
+        ("battery", {"soh": 0.0}, "battery.soh"),
+        ("battery", {"soh": float("nan")}, "battery.soh"),
+    ],
+)
+def test_bad_environment_and_battery_fields_are_refused(section, bad, field):
+    with pytest.raises(ScenarioError, match=field):
+        _scenario(**{section: bad})
