@@ -66,6 +66,8 @@ class EnduranceResult:
     events: list[tuple[float, int, str]] = field(default_factory=list)
     impact_speed_m_s: float | None = None  # hardest touchdown [m/s]; None: never touched down
     battery_cut_off: bool = False  # the pack's protection cut the motors off
+    max_battery_temperature_c: float | None = None  # [degC] hottest pack node of the flight
+    max_motor_temperature_c: float | None = None  # [degC] hottest winding of the flight
     wall_s: float = 0.0  # not part of the JSON (not reproducible)
 
     def to_dict(self) -> dict[str, Any]:
@@ -202,6 +204,8 @@ def run_endurance(scenario: Scenario, log_path: str | Path | None = None) -> End
         events=[(round(t * 1e-6, 6), sev, text) for t, sev, text in backend.events],
         impact_speed_m_s=r(s["impact_speed_m_s"]),
         battery_cut_off=bool(s["battery_cut_off"]),
+        max_battery_temperature_c=r(s["max_battery_temperature_c"], 3),
+        max_motor_temperature_c=r(s["max_motor_temperature_c"], 3),
         wall_s=wall,
     )
 
@@ -225,6 +229,8 @@ def format_report(res: EnduranceResult) -> str:
             if res.remaining_at_touchdown_pct is None
             else f" (autopilot estimate {res.remaining_at_touchdown_pct:.1f} %)"
         ),
+        f"temperatures  battery max {res.max_battery_temperature_c} degC   motor winding max "
+        f"{res.max_motor_temperature_c} degC",
         f"sim time      {res.sim_time_s:.1f} s   wall {res.wall_s:.2f} s   real-time factor "
         f"{res.sim_time_s / res.wall_s if res.wall_s > 0 else float('inf'):.0f}x",
     ]

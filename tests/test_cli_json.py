@@ -20,7 +20,7 @@ MISSION = ROOT / "examples" / "square.waypoints"
 SUMMARY_KEYS = {
     "sim_time_s", "energy_per_motor_j", "energy_motors_j", "energy_loads_j", "energy_battery_j",
     "min_bus_voltage_v", "final_soc", "max_altitude_m", "final_altitude_m", "impact_speed_m_s",
-    "touchdowns", "battery_cut_off", "brownout_steps",
+    "touchdowns", "battery_cut_off", "brownout_steps", "max_battery_temperature_c", "max_motor_temperature_c",
 }  # fmt: skip
 
 

@@ -179,3 +179,28 @@ def test_state_of_health_scales_capacity_and_resistance():
 def test_bad_environment_and_battery_fields_are_refused(section, bad, field):
     with pytest.raises(ScenarioError, match=field):
         _scenario(**{section: bad})
+
+
+def test_hot_pack_warns_derates_and_lands_from_battery_status_alone():
+    """The autopilot sees the pack temperature only in BATTERY_STATUS: at BAT_T_WARN it warns and
+    derates, at BAT_T_CRIT it lands (the thresholds put just above a 45 degC ambient)."""
+    from sitl.endurance import run_endurance
+
+    sc = scenario_from_dict(
+        {
+            "scenario": {"airframe": "iris", "duration_s": 60.0},
+            "initial": {"position_ned_m": [0.0, 0.0, 0.0], "on_ground": True},
+            "input": {"mode": "none", "armed": False},
+            "environment": {"temperature_c": 45.0},
+            "autopilot": {"takeoff_s": 0.5, "takeoff_alt_m": 5.0},
+            "params": {"BAT_T_WARN": 45.02, "BAT_T_CRIT": 45.1},
+        }
+    )
+    res = run_endurance(sc)
+    texts = [text for _t, _sev, text in res.events]
+    warn = next(t for t, _s, text in res.events if text.startswith("Battery over temperature"))
+    crit = next(t for t, _s, text in res.events if text.startswith("Battery critical temperature"))
+    assert 0.5 < warn < crit
+    assert "Failsafe: battery temperature, landing" in texts
+    assert res.touchdown_time_s is not None and res.touchdown_time_s < 60.0
+    assert res.max_battery_temperature_c >= 45.1

@@ -91,7 +91,7 @@ from sitl.autopilot.types import (
     MissionItem,
     custom_mode,
 )
-from sitl.messages import BatteryStatus, HilActuatorControls, HilGps, HilSensor, HilStateQuaternion
+from sitl.messages import INT16_MAX, BatteryStatus, HilActuatorControls, HilGps, HilSensor, HilStateQuaternion
 
 HIL_CONTROLS_LEN = 16
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
@@ -384,6 +384,11 @@ class Autopilot:
         switch_to = self.failsafe_monitor.on_battery_level(level, 100.0 * b.remaining)
         if switch_to is not None:
             self._enter_mode(switch_to)
+        # BATTERY_STATUS.temperature [cdegC], INT16_MAX = unknown
+        t_c = msg.temperature / 100.0 if msg.temperature != INT16_MAX else math.nan
+        switch_to = self.failsafe_monitor.on_battery_temperature(t_c)
+        if switch_to is not None:
+            self._enter_mode(switch_to)
 
     def _reset_integrators(self) -> None:
         self._st[C.S_RATE_INT : C.S_RATE_INT + 3] = 0.0
@@ -440,6 +445,8 @@ class Autopilot:
             self.position_loss.after_enter()
         g, p, sp = self._g, self.params, s.sp
         g[C.G_VEL_XY_MAX] = p["MPC_XY_VEL_MAX"]
+        if self.failsafe["battery_over_temperature"]:  # derated: a hot pack flies slower legs
+            g[C.G_VEL_XY_MAX] = p["MPC_XY_VEL_MAX"] * p["BAT_T_DERATE"]
         g[C.G_VEL_UP_MAX] = p["MPC_Z_VEL_MAX_UP"]
         g[C.G_VEL_DN_MAX] = p["MPC_Z_VEL_MAX_DN"]
         sp.yaw_rate_ff = math.nan

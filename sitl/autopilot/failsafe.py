@@ -33,6 +33,8 @@ class Failsafe:
             "datalink_loss": False,  # NAV_DLL_ACT taken
             "motor_failure": False,  # detected from the ESC currents (failure_detector.py)
             "geofence": False,  # GF_ACTION taken (geofence.py)
+            "battery_over_temperature": False,  # BAT_T_WARN reached: derated
+            "battery_critical_temperature": False,  # BAT_T_CRIT reached: landing
         }
         self._battery_level_acted = WARNING_NONE
 
@@ -69,6 +71,31 @@ class Failsafe:
             f["battery_low"] = f["battery_critical"] = f["battery_emergency"] = True
             s.event(MAV_SEVERITY_EMERGENCY, f"Emergency battery level: {pct:.0f} % remaining, land now")
             if in_air and act != 0 and s.mode != LAND:
+                return LAND
+        return None
+
+    def on_battery_temperature(self, temperature_c: float) -> Mode | None:
+        """React to the pack temperature [degC] of a BATTERY_STATUS (NaN: unknown, nothing done).
+
+        At BAT_T_WARN: a warning and the derating flag (the caller limits the horizontal speed to
+        BAT_T_DERATE of MPC_XY_VEL_MAX: less power than a full-speed leg); at BAT_T_CRIT: LAND in
+        the air. Each acts once; the derating ends 5 K below BAT_T_WARN (hysteresis)."""
+        if not temperature_c == temperature_c:
+            return None
+        s, f = self.state, self.flags
+        warn, crit = s.params["BAT_T_WARN"], s.params["BAT_T_CRIT"]
+        if f["battery_over_temperature"] and temperature_c < warn - 5.0:
+            f["battery_over_temperature"] = False
+            s.event(MAV_SEVERITY_WARNING, f"Battery temperature back to {temperature_c:.1f} degC")
+            return None
+        if temperature_c >= warn and not f["battery_over_temperature"]:
+            f["battery_over_temperature"] = True
+            s.event(MAV_SEVERITY_WARNING, f"Battery over temperature: {temperature_c:.1f} degC, derating")
+        if temperature_c >= crit and not f["battery_critical_temperature"]:
+            f["battery_critical_temperature"] = True
+            s.event(MAV_SEVERITY_CRITICAL, f"Battery critical temperature: {temperature_c:.1f} degC")
+            if s.armed and not s.landed and s.mode != LAND:
+                s.event(MAV_SEVERITY_CRITICAL, "Failsafe: battery temperature, landing")
                 return LAND
         return None
 

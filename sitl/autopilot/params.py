@@ -134,6 +134,11 @@ PARAMS: tuple[ParamDef, ...] = (
         "battery failsafe: 0 warn only, 1 return at low + land at critical (default), "
         "2 land at critical, 3 return at critical + land at emergency (PX4's 3)",
     ),
+    # --- battery temperature (quadsitl: PX4 only flags BATTERY_FAULT_OVER_TEMPERATURE from a smart
+    # battery; these act on BATTERY_STATUS.temperature as the battery levels do on the charge)
+    ParamDef("BAT_T_WARN", R, 60.0, 20.0, 120.0, "degC", "pack over-temperature: warn and derate"),
+    ParamDef("BAT_T_CRIT", R, 70.0, 20.0, 120.0, "degC", "pack critical temperature: land"),
+    ParamDef("BAT_T_DERATE", R, 0.5, 0.1, 1.0, "norm", "horizontal speed limit while over BAT_T_WARN"),
     # --- commander
     ParamDef("COM_OF_LOSS_T", R, 0.5, 0.0, 60.0, "s", "offboard setpoint timeout, then hold"),
     ParamDef("COM_DISARM_LAND", R, 2.0, -1.0, 20.0, "s", "disarm this long after landing (-1 = never)"),
