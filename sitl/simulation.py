@@ -16,10 +16,10 @@ import numpy as np
 
 from common.jit import njit
 from powertrain.battery import state_of_charge
-from powertrain.thermal import KELVIN_OFFSET, isa_air_density
+from powertrain.thermal import KELVIN_OFFSET, arrhenius_factor, copper_resistance_factor, isa_air_density
 from sitl.scenario import Scenario, ScenarioError
 from vehicle.airframe import Airframe, load_airframe
-from vehicle.kernel import step_many
+from vehicle.kernel import step_many, thermal_step
 from vehicle.layout import (
     A_ACC,
     A_ALT_MAX,
@@ -44,9 +44,15 @@ from vehicle.layout import (
     P_ARMED,
     P_BAT_CAP,
     P_BAT_NS,
+    P_BAT_R0,
+    P_BAT_R0_TA,
     P_BAT_SOC0,
+    P_BAT_T_REF,
     P_EXT_FORCE,
     P_GRAVITY,
+    P_MOT_ALPHA,
+    P_MOT_T_REF,
+    P_MOTOR_R,
     P_RHO,
     P_T_AMB,
     P_THERMAL,
@@ -164,6 +170,8 @@ class Simulation:
             tuple(math.radians(a) for a in init.attitude_euler_deg),
         )
         self.aux = initial_aux(self.p, self.ocv_soc, self.ocv_v, init.on_ground)
+        if self.p[P_THERMAL] > 0.5:  # the temperature laws at the ambient from the first step
+            thermal_step(self.x, self.aux, self.p, 0.0)
         self.physics_dt_us = scenario.physics_dt_us
         self.time_us = 0
         seeds = np.random.SeedSequence(scenario.meta.seed).spawn(2)
@@ -256,8 +264,17 @@ class Simulation:
 
     def hover(self) -> HoverPoint:
         """Hover equilibrium of the vehicle as it is now (mass, payload force, battery state)."""
-        emf = pack_emf(self.p, self.ocv_soc, self.ocv_v, self.soc) - self.x[X_RC] - self.x[X_RC + 1]
-        return hover_point(self.p, self.rot, emf)
+        p = self.p
+        if p[P_THERMAL] > 0.5:  # the resistances at the temperatures the parts are at now
+            p = p.copy()
+            t_bat = p[P_T_AMB] + self.x[X_DT_BAT]
+            if self.choice.battery in ("shepherd", "thevenin"):
+                p[P_BAT_R0] *= arrhenius_factor(t_bat, p[P_BAT_T_REF], p[P_BAT_R0_TA])
+            winding_rise = float(np.mean(self.x[X_DT_WINDING : X_DT_WINDING + N_ROTORS]))
+            rise = winding_rise - (p[P_MOT_T_REF] - p[P_T_AMB])
+            p[P_MOTOR_R] *= copper_resistance_factor(rise, p[P_MOT_ALPHA])
+        emf = pack_emf(p, self.ocv_soc, self.ocv_v, self.soc) - self.x[X_RC] - self.x[X_RC + 1]
+        return hover_point(p, self.rot, emf)
 
     def truth(self) -> GroundTruth:
         """Snapshot of the ground truth (fresh arrays: safe to keep)."""

@@ -22,7 +22,7 @@ from powertrain.thermal import (
 )
 from sitl.scenario import ScenarioError, scenario_from_dict
 from sitl.simulation import Simulation
-from vehicle.kernel import N_HEAT, thermal_step
+from vehicle.kernel import thermal_step
 from vehicle.layout import (
     A_IBAT,
     A_OCV,
@@ -65,15 +65,11 @@ def _heat_node(p: np.ndarray, power_w: float, t_end_s: float, dt: float, slot: i
     """Feed ``power_w`` into the loss accumulator ``slot`` for ``t_end_s``; return the rise history."""
     x = np.zeros(STATE_SIZE)
     aux = np.zeros(AUX_SIZE)
-    heat0 = np.zeros(N_HEAT)
     n = int(round(t_end_s / dt))
     out = np.empty(n)
     for i in range(n):
-        heat0[0] = x[X_E_BLOSS]
-        heat0[1:5] = x[X_E_COPPER : X_E_COPPER + 4]
-        heat0[5:] = 0.0
         x[slot] += power_w * dt
-        thermal_step(x, aux, p, dt, heat0)
+        thermal_step(x, aux, p, dt)
         out[i] = x[rise_index]
     return out
 

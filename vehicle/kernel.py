@@ -50,6 +50,7 @@ from vehicle.layout import (
     A_ALT_MAX,
     A_BAT_HEAT,
     A_BROWNOUT,
+    A_CAP_DEV,
     A_CUT,
     A_DT_BAT_MAX,
     A_DT_MOT_MAX,
@@ -59,6 +60,11 @@ from vehicle.layout import (
     A_IMOT,
     A_LOW_T,
     A_OCV,
+    A_R0_DEV,
+    A_RC_DEV,
+    A_RM_DEV,
+    A_TH_MARK,
+    A_TH_TIMER,
     A_THROTTLE,
     A_THRUST,
     A_VBUS,
@@ -188,10 +194,11 @@ N_MECH = 17
 # powers integrated alongside it: friction (4) and aerodynamic shaft work (4)
 N_MECH_POWER = 2 * N_ROTORS
 # work buffer of one physics step: torques and thrust speeds (8), RK4 start, stages and trial
-# state (6 x 17), stage powers (4 x 8), the loss accumulators at the start of the step (the heat
-# of the thermal nodes: battery 1, copper 4, friction 4, ESC 4)
-N_HEAT = 1 + 3 * N_ROTORS
-SCRATCH_SIZE = 8 + 6 * N_MECH + 4 * N_MECH_POWER + N_HEAT
+# state (6 x 17), stage powers (4 x 8)
+SCRATCH_SIZE = 8 + 6 * N_MECH + 4 * N_MECH_POWER
+# [s] period of the thermal update: the fastest node (a motor winding, C/G ~ 6 s) is slower by far,
+# and the heat is the exact increment of the loss accumulators whatever the period
+THERMAL_PERIOD_S = 0.01
 
 
 @njit
@@ -354,22 +361,12 @@ def _electrical_step(
     battery_model = int(p[P_BAT_MODEL])
     converter_model = int(p[P_CONV_MODEL])
     ns = p[P_BAT_NS]
-    # temperature laws (powertrain/thermal.py) at the start-of-step temperatures: the nodes move
-    # on time constants of seconds, the step is a millisecond
-    thermal = p[P_THERMAL] > 0.5
-    f_r0 = 1.0
-    f_rc = 1.0
-    f_cap = 1.0
-    if thermal and (battery_model == BATTERY_SHEPHERD or battery_model == BATTERY_THEVENIN):
-        t_bat = p[P_T_AMB] + x[X_DT_BAT]
-        f_r0 = arrhenius_factor(t_bat, p[P_BAT_T_REF], p[P_BAT_R0_TA])
-        f_rc = arrhenius_factor(t_bat, p[P_BAT_T_REF], p[P_BAT_RC_TA])
-        f_cap = capacity_fraction(t_bat, p[P_BAT_T_REF], p[P_BAT_CAP_TC], p[P_BAT_CAP_MIN])
-    r_series = p[P_BAT_R0] * f_r0 if battery_model != BATTERY_IDEAL else 0.0
-    r_b1 = p[P_BAT_R1] * f_rc
-    r_b2 = p[P_BAT_R2] * f_rc
+    # temperature laws (powertrain/thermal.py) as the last thermal update left them in aux
+    f_cap = 1.0 + aux[A_CAP_DEV]
+    r_series = p[P_BAT_R0] * (1.0 + aux[A_R0_DEV]) if battery_model != BATTERY_IDEAL else 0.0
+    r_b1 = p[P_BAT_R1] * (1.0 + aux[A_RC_DEV])
+    r_b2 = p[P_BAT_R2] * (1.0 + aux[A_RC_DEV])
     r_m = p[P_MOTOR_R]
-    t_winding_ref = p[P_MOT_T_REF] - p[P_T_AMB]  # the winding's reference as a rise above ambient
     l_m = p[P_MOTOR_L]
     ke = p[P_MOTOR_KE]
     eta_esc = p[P_ESC_ETA]
@@ -464,9 +461,7 @@ def _electrical_step(
             else:
                 emf_m = ke * w if motor_model == MOTOR_DC else 0.0
                 i0 = x[X_CURRENT + k]
-                r_mk = r_m
-                if thermal:  # copper winding resistance at the winding temperature
-                    r_mk = r_m * copper_resistance_factor(x[X_DT_WINDING + k] - t_winding_ref, p[P_MOT_ALPHA])
+                r_mk = r_m * (1.0 + aux[A_RM_DEV + k])  # the copper winding at its temperature
                 if d <= 0.0:
                     # bridge off: the winding is open once the current has decayed through the diodes
                     i1, i_mean, i_sq = rl_exact_step(i0, -emf_m, r_mk, l_m, dts)
@@ -603,14 +598,6 @@ def physics_step(
     # every buffer is a view into ``scratch`` (see SCRATCH_SIZE): nothing is allocated per step
     motor_torque = scratch[0:4]
     thrust_speed = scratch[4:8]
-    heat0 = scratch[SCRATCH_SIZE - N_HEAT : SCRATCH_SIZE]
-    thermal = p[P_THERMAL] > 0.5
-    if thermal:
-        heat0[0] = x[X_E_BLOSS]
-        for k in range(N_ROTORS):
-            heat0[1 + k] = x[X_E_COPPER + k]
-            heat0[1 + N_ROTORS + k] = x[X_E_FRICTION + k]
-            heat0[1 + 2 * N_ROTORS + k] = x[X_E_ESC_LOSS + k]
     _electrical_step(x, aux, p, rot, ocv_soc, ocv_v, t_s, dt, motor_torque, thrust_speed)
     use_thrust_speed = int(p[P_MOTOR_MODEL]) == MOTOR_DC_LOCKED
 
@@ -664,18 +651,24 @@ def physics_step(
         aux[A_THRUST + k] = rotor_thrust(w_t, rot[k, R_KT1], rot[k, R_KT2])
     if -x[X_POS + 2] > aux[A_ALT_MAX]:
         aux[A_ALT_MAX] = -x[X_POS + 2]
-    if thermal:
-        thermal_step(x, aux, p, dt, heat0)
+    if p[P_THERMAL] > 0.5:
+        aux[A_TH_TIMER] += dt
+        if aux[A_TH_TIMER] >= THERMAL_PERIOD_S - 0.5 * dt:
+            thermal_step(x, aux, p, aux[A_TH_TIMER])
+            aux[A_TH_TIMER] = 0.0
 
 
 @njit
-def thermal_step(x: np.ndarray, aux: np.ndarray, p: np.ndarray, dt: float, heat0: np.ndarray) -> None:
+def thermal_step(x: np.ndarray, aux: np.ndarray, p: np.ndarray, dt: float) -> None:
     """Advance the thermal nodes over ``dt`` [s] (explicit Euler: every node's time constant is
-    seconds or more) with the heat of the step's losses: the increments of the loss accumulators
-    since ``heat0`` [J]. Battery: the R0 and RC losses; motor winding: copper; motor case: bearing,
-    windage and iron (the friction torque's work); ESC: its conversion loss. The heat convected to
-    the air is counted in ``energy_heat_to_ambient``, so the bookkeeping closes exactly.
+    seconds or more) with the heat of the losses since the last update: the increments of the loss
+    accumulators since their marks in aux [J]. Battery: the R0 and RC losses; motor winding: copper;
+    motor case: bearing, windage and iron (the friction torque's work); ESC: its conversion loss.
+    The heat convected to the air is counted in ``energy_heat_to_ambient``, so the bookkeeping
+    closes exactly. Then the temperature laws at the new temperatures go into aux for the
+    electrical step.
     """
+    heat0 = aux[A_TH_MARK : A_TH_MARK + 1 + 3 * N_ROTORS]
     vax = x[X_VEL] - p[P_WIND]
     vay = x[X_VEL + 1] - p[P_WIND + 1]
     vaz = x[X_VEL + 2] - p[P_WIND + 2]
@@ -715,7 +708,21 @@ def thermal_step(x: np.ndarray, aux: np.ndarray, p: np.ndarray, dt: float, heat0
         x[X_DT_BAT] = MAX_TEMPERATURE_RISE_K
     to_air += q_air
     x[X_E_HEAT_AMB] += to_air
-    aux[A_BAT_HEAT] = q_bat / dt
+    if dt > 0.0:
+        aux[A_BAT_HEAT] = q_bat / dt
+    heat0[0] = x[X_E_BLOSS]
+    for k in range(N_ROTORS):
+        heat0[1 + k] = x[X_E_COPPER + k]
+        heat0[1 + N_ROTORS + k] = x[X_E_FRICTION + k]
+        heat0[1 + 2 * N_ROTORS + k] = x[X_E_ESC_LOSS + k]
+        rise_over_reference = x[X_DT_WINDING + k] - (p[P_MOT_T_REF] - p[P_T_AMB])
+        aux[A_RM_DEV + k] = copper_resistance_factor(rise_over_reference, p[P_MOT_ALPHA]) - 1.0
+    model = int(p[P_BAT_MODEL])
+    if model == BATTERY_SHEPHERD or model == BATTERY_THEVENIN:
+        t_bat = p[P_T_AMB] + x[X_DT_BAT]
+        aux[A_R0_DEV] = arrhenius_factor(t_bat, p[P_BAT_T_REF], p[P_BAT_R0_TA]) - 1.0
+        aux[A_RC_DEV] = arrhenius_factor(t_bat, p[P_BAT_T_REF], p[P_BAT_RC_TA]) - 1.0
+        aux[A_CAP_DEV] = capacity_fraction(t_bat, p[P_BAT_T_REF], p[P_BAT_CAP_TC], p[P_BAT_CAP_MIN]) - 1.0
     if x[X_DT_BAT] > aux[A_DT_BAT_MAX]:
         aux[A_DT_BAT_MAX] = x[X_DT_BAT]
     if rise_motor_max > aux[A_DT_MOT_MAX]:

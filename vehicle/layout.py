@@ -290,7 +290,16 @@ AUX_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("throttle", N_ROTORS, "-"),  # commanded throttle 0..1 (input, PX4 order)
     ("battery_temperature_max_run", 1, "K"),  # rise above ambient, highest so far
     ("motor_temperature_max_run", 1, "K"),  # hottest winding's rise above ambient, highest so far
-    ("battery_heat_power", 1, "W"),  # pack losses of the last step
+    ("battery_heat_power", 1, "W"),  # pack losses over the last thermal update
+    # the thermal update (vehicle/kernel.py thermal_step) runs every THERMAL_PERIOD_S: its timer,
+    # the loss accumulators at the last update (battery, copper 4, friction 4, ESC 4), and the
+    # temperature laws as deviations from 1 (a zero aux is a vehicle at its reference temperature)
+    ("thermal_timer", 1, "s"),
+    ("thermal_heat_mark", 1 + 3 * N_ROTORS, "J"),
+    ("battery_r0_factor_dev", 1, "-"),
+    ("battery_rc_factor_dev", 1, "-"),
+    ("battery_capacity_fraction_dev", 1, "-"),
+    ("motor_resistance_factor_dev", N_ROTORS, "-"),
 )
 AUX_LAYOUT = Layout(AUX_FIELDS)
 AUX = AUX_LAYOUT.offsets
@@ -325,6 +334,12 @@ A_THROTTLE = _a("throttle")
 A_DT_BAT_MAX = _a("battery_temperature_max_run")
 A_DT_MOT_MAX = _a("motor_temperature_max_run")
 A_BAT_HEAT = _a("battery_heat_power")
+A_TH_TIMER = _a("thermal_timer")
+A_TH_MARK = _a("thermal_heat_mark")
+A_R0_DEV = _a("battery_r0_factor_dev")
+A_RC_DEV = _a("battery_rc_factor_dev")
+A_CAP_DEV = _a("battery_capacity_fraction_dev")
+A_RM_DEV = _a("motor_resistance_factor_dev")
 
 MOTOR_MODELS = {"ideal": 0, "dc": 1, "dc_locked": 2}
 BATTERY_MODELS = {"ideal": 0, "shepherd": 1, "thevenin": 2, "external": 3}

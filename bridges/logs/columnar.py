@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from common.shutdown import final_flush
+from powertrain.thermal import KELVIN_OFFSET
 from vehicle.layout import (
     A_IBAT,
     A_IESC,
@@ -50,7 +51,11 @@ from vehicle.layout import (
     A_VRAIL,
     P_BAT_CAP,
     P_BAT_SOC0,
+    P_T_AMB,
     X_CHARGE,
+    X_DT_BAT,
+    X_DT_ESC,
+    X_DT_WINDING,
     X_E_LOADS,
     X_E_MOT_IN,
     X_E_TERM,
@@ -91,6 +96,7 @@ _BASE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("rail_voltage_v", "V", "avionics rail (DC/DC output)"),
     ("energy_motors_j", "J", "electrical energy into all motors since start"),
     ("energy_loads_j", "J", "energy into the avionics loads since start"),
+    ("battery_temperature_c", "degC", "battery pack temperature (thermal node)"),
 )
 _MOTOR_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("throttle_{k}", "-", "motor command 0..1"),
@@ -100,6 +106,8 @@ _MOTOR_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("esc_current_{k}_a", "A", "ESC input current"),
     ("thrust_{k}_n", "N", "rotor thrust"),
     ("energy_motor_{k}_j", "J", "electrical energy into the motor since start"),
+    ("motor_temperature_{k}_c", "degC", "motor winding temperature"),
+    ("esc_temperature_{k}_c", "degC", "ESC temperature"),
 )
 
 
@@ -180,6 +188,7 @@ def row_from_truth(
         t.rail_voltage_v,
         float(sum(energy_per_motor_j)),
         energy_loads_j,
+        t.battery_temperature_c,
     ]
     for values in (
         throttle,
@@ -189,6 +198,8 @@ def row_from_truth(
         t.esc_input_current_a,
         t.rotor_thrust_n,
         energy_per_motor_j,
+        t.motor_temperature_c,
+        t.esc_temperature_c,
     ):
         row.extend(float(v) for v in values)
     return row
@@ -215,6 +226,7 @@ _SOURCES: tuple[tuple[str, int], ...] = (
     ("a", A_VRAIL),
     ("emot", 0),
     ("x", X_E_LOADS),
+    ("x", X_DT_BAT),  # a rise above ambient: the ambient is added when formatting
     *(("a", i) for i in _r4(A_THROTTLE)),
     *(("x", i) for i in _r4(X_ROTOR)),
     *(("a", i) for i in _r4(A_IMOT)),
@@ -222,7 +234,10 @@ _SOURCES: tuple[tuple[str, int], ...] = (
     *(("a", i) for i in _r4(A_IESC)),
     *(("a", i) for i in _r4(A_THRUST)),
     *(("x", i) for i in _r4(X_E_MOT_IN)),
+    *(("x", i) for i in _r4(X_DT_WINDING)),
+    *(("x", i) for i in _r4(X_DT_ESC)),
 )
+_TEMPERATURE_RISES = (X_DT_BAT, *_r4(X_DT_WINDING), *_r4(X_DT_ESC))
 assert len(_SOURCES) == len(COLUMNS)
 
 
@@ -249,6 +264,10 @@ class _Sampler:
             [j for j, s in enumerate(_SOURCES) if s[0] == "x" and X_E_MOT_IN <= s[1] < X_E_MOT_IN + 4]
         )
         self._soc0, self._cap = float(sim.p[P_BAT_SOC0]), float(sim.p[P_BAT_CAP])
+        self._j_temp = np.array(
+            [j for j, s in enumerate(_SOURCES) if s[0] == "x" and s[1] in _TEMPERATURE_RISES]
+        )
+        self._ambient_c = float(sim.p[P_T_AMB]) - KELVIN_OFFSET
         self._rows = block_rows
         self._gx = np.empty((block_rows, len(xi)))
         self._ga = np.empty((block_rows, len(ai)))
@@ -286,6 +305,7 @@ class _Sampler:
         block[:, self._j_time] = self._t[:n] * 1e-6
         block[:, self._j_ground] = np.where(block[:, self._j_ground] > 0.5, 1.0, 0.0)
         block[:, self._j_soc] = np.clip(self._soc0 - block[:, self._j_charge] / self._cap, 0.0, 1.0)
+        block[:, self._j_temp] += self._ambient_c
         e = block[:, self._j_emot_k]
         block[:, self._j_emot] = ((e[:, 0] + e[:, 1]) + e[:, 2]) + e[:, 3]
         texts: list[str] | None = None

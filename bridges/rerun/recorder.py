@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from bridges.logs.columnar import FlightState
+from powertrain.thermal import KELVIN_OFFSET
 from vehicle.layout import (
     A_IBAT,
     A_IMOT,
@@ -69,9 +70,13 @@ from vehicle.layout import (
     N_ROTORS,
     P_BAT_CAP,
     P_BAT_SOC0,
+    P_T_AMB,
     R_POS,
     R_SPIN,
     X_CHARGE,
+    X_DT_BAT,
+    X_DT_ESC,
+    X_DT_WINDING,
     X_E_MOT_IN,
     X_E_TERM,
     X_POS,
@@ -92,7 +97,8 @@ SOC_THRESHOLDS = (0.5, 0.3, 0.15, 0.05)
 # column layout of the sample buffer: x indices then aux indices
 _X_IDX = np.array(
     [*range(X_POS, X_POS + 3), *range(X_QUAT, X_QUAT + 4), *range(X_ROTOR, X_ROTOR + 4)]
-    + [*range(X_E_MOT_IN, X_E_MOT_IN + 4), X_E_TERM, X_CHARGE],
+    + [*range(X_E_MOT_IN, X_E_MOT_IN + 4), X_E_TERM, X_CHARGE]
+    + [X_DT_BAT, *range(X_DT_WINDING, X_DT_WINDING + 4), *range(X_DT_ESC, X_DT_ESC + 4)],
     dtype=np.intp,
 )
 _A_IDX = np.array(
@@ -109,6 +115,7 @@ _A_IDX = np.array(
 )
 _NX = len(_X_IDX)
 C_POS, C_QUAT, C_ROTOR, C_EMOT, C_ETERM, C_CHARGE = 0, 3, 7, 11, 15, 16
+C_TEMP = 17  # battery, 4 windings, 4 ESCs: rises above ambient
 C_VBUS, C_OCV, C_IBAT, C_VMIN, C_VMAX, C_IMOT, C_THRUST = (_NX + k for k in (0, 1, 2, 3, 4, 5, 9))
 N_COLS = _NX + len(_A_IDX)
 
@@ -202,6 +209,7 @@ class RerunRecorder:
         self._traj_phase = 0
         self._soc0 = float(sim.p[P_BAT_SOC0])
         self._cap_c = float(sim.p[P_BAT_CAP])
+        self._ambient_c = float(sim.p[P_T_AMB]) - KELVIN_OFFSET
         self._soc_next = 0
         self._cut_reported = False
         self._mode: str | None = None
@@ -337,6 +345,7 @@ class RerunRecorder:
         scalars("motors/current", b[:, C_IMOT : C_IMOT + N_ROTORS])
         scalars("motors/speed", omega)
         scalars("motors/thrust", b[:, C_THRUST : C_THRUST + N_ROTORS])
+        scalars("thermal/temperature", self._ambient_c + b[:, C_TEMP : C_TEMP + 1 + 2 * N_ROTORS])
         if self._switched:
             scalars("power/bus_ripple", b[:, [C_VMIN, C_VMAX]])
         e_m = b[:, C_EMOT : C_EMOT + N_ROTORS]
@@ -456,6 +465,11 @@ class RerunRecorder:
             "motors/current": [f"{m} [A]" for m in MOTOR_NAMES],
             "motors/speed": [f"{m} [rad/s]" for m in MOTOR_NAMES],
             "motors/thrust": [f"{m} [N]" for m in MOTOR_NAMES],
+            "thermal/temperature": [
+                "battery [degC]",
+                *(f"{m} winding [degC]" for m in MOTOR_NAMES),
+                *(f"ESC {k} [degC]" for k in range(N_ROTORS)),
+            ],
             "energy": [*(f"{m} [J]" for m in MOTOR_NAMES), "motors [J]", "battery terminals [J]"],
             "vehicle/position": ["north [m]", "east [m]", "altitude [m]"],
         }
@@ -475,6 +489,7 @@ class RerunRecorder:
             rrb.TimeSeriesView(origin="motors/current", name="motor current [A]"),
             rrb.TimeSeriesView(origin="motors/speed", name="rotor speed [rad/s]"),
             rrb.TimeSeriesView(origin="motors/thrust", name="thrust [N]"),
+            rrb.TimeSeriesView(origin="thermal/temperature", name="temperatures [degC]"),
             rrb.TimeSeriesView(origin="energy", name="energy [J]"),
             rrb.TimeSeriesView(origin="vehicle/position", name="position [m]"),
         ]
