@@ -326,8 +326,9 @@ TICKS_STOPPED = 2  # before sensing a tick (noise block short, time went backwar
 
 
 # numba's on-disk cache keys control_ticks on this file only: a change of a compiled callee in
-# another file (ekf_sensor_step, control_step, sense_state, step_many) is not seen by a cached
-# control_ticks until this file changes too or sitl/__pycache__/embedded.*.nbi is removed
+# another file (ekf_sensor_step, control_step, sense_state, step_many and the vehicle/kernel.py
+# physics it runs) is not seen by a cached control_ticks until this file changes too or
+# sitl/__pycache__/embedded.*.nbi is removed
 @njit
 def control_ticks(
     n: int,

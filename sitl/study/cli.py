@@ -38,6 +38,18 @@ def add_study_parser(sub: Any) -> None:
     )
     p.add_argument("--no-stability", action="store_true", help="skip the perturbed-start stability checks")
     p.set_defaults(func=cmd_study_paper)
+    t = kinds.add_parser(
+        "thermal",
+        help="endurance and peak temperatures of the iris pack at -10/0/25/40 degC, 0/0.5 kg payload",
+        description="Fly the endurance hover of the default quad at four ambient temperatures, "
+        "without and with a 0.5 kg payload; print a table and write a Markdown report with a figure.",
+    )
+    t.add_argument("--out", default="out/study-thermal", metavar="DIR", help="report folder")
+    t.add_argument("--no-plots", action="store_true", help="no PNG figure")
+    t.add_argument(
+        "--ambient", type=float, action="append", metavar="DEGC", help="ambient(s) instead of -10, 0, 25, 40"
+    )
+    t.set_defaults(func=cmd_study_thermal)
 
 
 def cmd_study_paper(args: argparse.Namespace) -> int:
@@ -83,5 +95,21 @@ def cmd_study_paper(args: argparse.Namespace) -> int:
         command,
         make_plots=not args.no_plots,
     )
+    print(f"report {path}")
+    return 0
+
+
+def cmd_study_thermal(args: argparse.Namespace) -> int:
+    from sitl.study import thermal
+
+    ambients = tuple(args.ambient) if args.ambient else thermal.AMBIENTS_C
+    for a in ambients:
+        if not -60.0 <= a <= 60.0:
+            msg = f"sitl study thermal: --ambient {a:g} is out of range (allowed -60..60 degC)"
+            print(msg, file=sys.stderr)
+            return 2
+    cases = thermal.run_study(ambients)
+    print(thermal.table(cases))
+    path = thermal.write_report(cases, Path(args.out), plots=not args.no_plots)
     print(f"report {path}")
     return 0
