@@ -221,7 +221,8 @@ def test_battery_low_returns_then_critical_lands():
     modes_before_low = {m for t, _, m in f.samples if t < low[0][0] - 0.2}
     assert RTL not in modes_before_low
     # RETURN flew between the two thresholds, LAND from critical to touchdown
-    between = {m for t, _, m in f.samples if low[0][0] + 0.1 < t < crit[0][0] - 0.1}
+    # (an event is stamped at the end of its 0.2 s run: the threshold was crossed up to 0.2 s before)
+    between = {m for t, _, m in f.samples if low[0][0] + 0.1 < t < crit[0][0] - 0.2}
     assert between == {RTL}
     assert not f.ap.armed  # landed and disarmed
     st = f.ap.status
