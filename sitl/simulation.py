@@ -101,7 +101,16 @@ from vehicle.model import (
     set_mass_properties,
     set_thermal_parameters,
 )
-from vehicle.sensors import SensorParams, SensorSample, SensorSuite
+from vehicle.sensors import (
+    FAILURE_OFF,
+    FAILURE_OK,
+    FAILURE_SENSORS,
+    FAILURE_STUCK,
+    SS_FAILURE,
+    SensorParams,
+    SensorSample,
+    SensorSuite,
+)
 from vehicle.truth import GroundTruth
 from vehicle.world import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, GeodeticOrigin
 
@@ -206,6 +215,17 @@ class Simulation:
         self.motor_failed[index] = bool(failed)
         if failed:
             self.aux[A_THROTTLE + index] = 0.0
+
+    def set_sensor_failure(self, sensor: str, failure_type: int) -> None:
+        """Failure injection: ``sensor`` (``vehicle.sensors.FAILURE_SENSORS``: gyro, accel, mag, baro,
+        gps) ok (0), off (1: no new readings; not for the IMU) or stuck (2: the last reading again)."""
+        if sensor not in FAILURE_SENSORS:
+            raise ValueError(f"sensor {sensor!r}: must be one of {', '.join(FAILURE_SENSORS)}")
+        if failure_type not in (FAILURE_OK, FAILURE_OFF, FAILURE_STUCK):
+            raise ValueError(f"failure type {failure_type}: must be 0 (ok), 1 (off) or 2 (stuck)")
+        if failure_type == FAILURE_OFF and sensor in ("gyro", "accel"):
+            raise ValueError(f"{sensor} off: the IMU sets the lockstep pace (use stuck)")
+        self.sensors.state[SS_FAILURE + FAILURE_SENSORS.index(sensor)] = failure_type
 
     def inject_battery_empty(self, soc: float = 0.03) -> None:
         """Failure injection: the pack is suddenly at state of charge ``soc`` [-] (default 3 %).

@@ -103,18 +103,12 @@ def test_static_vehicle_converges_from_a_wrong_attitude():
 def test_stuck_gyro_is_detected():
     v = _Static()
     v.run(2.0)
-    assert not v.est.gyro_stuck
-    frozen = {}
-
-    def freeze(hs, gps):
-        if not frozen:
-            frozen.update(x=hs.xgyro, y=hs.ygyro, z=hs.zgyro)
-        return dataclasses.replace(hs, xgyro=frozen["x"], ygyro=frozen["y"], zgyro=frozen["z"]), gps
-
-    v.run(0.1, freeze)
+    assert not v.est.gyro_stuck and v.est.prearm_failure() == ""
+    v.sim.set_sensor_failure("gyro", 2)  # FAILURE_TYPE_STUCK in the sensor model
+    v.run(0.1)
     assert not v.est.gyro_stuck  # 25 identical readings: not yet
-    v.run(0.2, freeze)
-    assert v.est.gyro_stuck
+    v.run(0.2)
+    assert v.est.gyro_stuck and "gyro fault" in v.est.prearm_failure()
     assert v.est.status_flags() & 2048  # ESTIMATOR_ACCEL_ERROR: an IMU fault on ESTIMATOR_STATUS
 
 
@@ -239,8 +233,7 @@ def test_gps_outage_mid_mission_holds_altitude_then_lands():
     est = ap.estimator
     sched.run_until(8_000_000)
     assert ap.mode == (4, 4) and not ap.failsafe.get("position_loss")
-    gps = est._gps
-    est._gps = lambda _m: None  # the receiver goes silent (no HIL_GPS reaches the filter)
+    sim.set_sensor_failure("gps", 1)  # FAILURE_TYPE_OFF: the receiver goes silent (no HIL_GPS)
     sched.run_until(9_500_000)  # COM_POS_FS_DELAY 1 s later: altitude only
     texts = [e[2] for e in be.events]
     assert "Failsafe: position lost, holding altitude then landing" in texts
@@ -254,7 +247,7 @@ def test_gps_outage_mid_mission_holds_altitude_then_lands():
     assert not ap.armed and sim.truth().on_ground
     assert not est.position_valid
     # the receiver back: after the long outage the filter resets onto its fix
-    est._gps = gps
+    sim.set_sensor_failure("gps", 0)
     sched.run_until(42_000_000)
     assert est.position_valid and not ap.failsafe["position_loss"]  # over since the disarm
     pos, _vel = est.position_velocity()
@@ -288,6 +281,7 @@ def test_served_vehicle_streams_the_ekf_estimate_to_pymavlink():
     from mavlink_util import command_long, free_udp_port, wait_for
     from pymavlink import mavutil
 
+    from bridges.mavlink import codec
     from bridges.mavlink.backend import ServedVehicle, ground_scenario
 
     port = free_udp_port()
@@ -306,5 +300,15 @@ def test_served_vehicle_streams_the_ekf_estimate_to_pymavlink():
         assert command_long(conn, 512, 331).result == 0  # REQUEST_MESSAGE ODOMETRY
         od = wait_for(conn, "ODOMETRY", timeout=10)
         assert od is not None and od.estimator_type == 5 and math.isfinite(od.pose_covariance[0])
+        # MAV_CMD_INJECT_FAILURE of the GPS (unit 4, off) and the gyro (unit 0, stuck): the filter's answer
+        conn.mav.param_set_send(1, 1, b"SYS_FAILURE_EN", codec.param_to_wire(1, 6), 6)
+        assert wait_for(conn, "PARAM_VALUE", lambda m: m.param_id == "SYS_FAILURE_EN", 10) is not None
+        assert command_long(conn, 420, 4, 1).result == 0
+        lost = wait_for(conn, "ESTIMATOR_STATUS", lambda m: not m.flags & 16, 20)
+        assert lost is not None and not v.autopilot.estimator.position_valid
+        assert command_long(conn, 420, 0, 2).result == 0
+        stuck = wait_for(conn, "ESTIMATOR_STATUS", lambda m: m.flags & 2048, 20)
+        assert stuck is not None and v.autopilot.estimator.gyro_stuck
+        assert command_long(conn, 420, 0, 1).result == 3  # gyro off: UNSUPPORTED (the IMU paces lockstep)
         conn.close()
     assert v.error is None

@@ -205,6 +205,8 @@ SENSOR_STATE_LAYOUT = Layout(
             7,
             "-",
         ),  # per-reading Gauss-Markov factors: phi gps, q gps h, q gps v, phi baro, q baro, phi mag, q mag
+        # injected failures (MAVLink FAILURE_TYPE: 0 ok, 1 off, 2 stuck): gyro, accel, mag, baro, gps
+        ("failure", 5, "-"),
     )
 )
 SS_K = SENSOR_STATE_LAYOUT["k"]
@@ -223,6 +225,11 @@ SS_GPS_BIAS = SENSOR_STATE_LAYOUT["gps_bias"]
 SS_BARO_BIAS = SENSOR_STATE_LAYOUT["baro_bias"]
 SS_MAG_BIAS = SENSOR_STATE_LAYOUT["mag_bias"]
 SS_GM = SENSOR_STATE_LAYOUT["gm"]
+SS_FAILURE = SENSOR_STATE_LAYOUT["failure"]
+# sensor failure injection (SS_FAILURE + index; values are MAVLink FAILURE_TYPE)
+FAILURE_SENSORS = ("gyro", "accel", "mag", "baro", "gps")
+F_GYRO, F_ACCEL, F_MAG, F_BARO, F_GPS = range(5)
+FAILURE_OK, FAILURE_OFF, FAILURE_STUCK = 0, 1, 2
 SS_SIZE = SENSOR_STATE_LAYOUT.size
 IMU, MAG, BARO, GPS, BATTERY = 0, 1, 2, 3, 4
 NOISE_PER_SAMPLE = 25  # most standard normals one sample can use (6 + 3+3 + 1+1 + 6+3 + 2)
@@ -417,11 +424,13 @@ def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.n
     if new:
         ss[SS_K + IMU] = k
         sa, sg = ss[SS_SIGMA], ss[SS_SIGMA + 1]
-        sv[SV_ACCEL] = fx + ss[SS_ACCEL_BIAS] + sa * noise[j]
-        sv[SV_ACCEL + 1] = fy + ss[SS_ACCEL_BIAS + 1] + sa * noise[j + 1]
-        sv[SV_ACCEL + 2] = fz + ss[SS_ACCEL_BIAS + 2] + sa * noise[j + 2]
-        for i in range(3):
-            sv[SV_GYRO + i] = tv[TV_OMEGA + i] + ss[SS_GYRO_BIAS + i] + sg * noise[j + 3 + i]
+        if ss[SS_FAILURE + F_ACCEL] != FAILURE_STUCK:  # stuck: the last reading again
+            sv[SV_ACCEL] = fx + ss[SS_ACCEL_BIAS] + sa * noise[j]
+            sv[SV_ACCEL + 1] = fy + ss[SS_ACCEL_BIAS + 1] + sa * noise[j + 1]
+            sv[SV_ACCEL + 2] = fz + ss[SS_ACCEL_BIAS + 2] + sa * noise[j + 2]
+        if ss[SS_FAILURE + F_GYRO] != FAILURE_STUCK:
+            for i in range(3):
+                sv[SV_GYRO + i] = tv[TV_OMEGA + i] + ss[SS_GYRO_BIAS + i] + sg * noise[j + 3 + i]
         j += 6
 
     k = t_us // int(ss[SS_PERIOD + MAG])
@@ -434,9 +443,12 @@ def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.n
         phi, q = ss[SS_GM + 5], ss[SS_GM + 6]
         for i in range(3):
             ss[SS_MAG_BIAS + i] = phi * ss[SS_MAG_BIAS + i] + q * noise[j + 3 + i]
-        sv[SV_MAG] = (r00 * bn + r10 * be + r20 * bd) + ss[SS_MAG_BIAS] + sm * noise[j]
-        sv[SV_MAG + 1] = (r01 * bn + r11 * be + r21 * bd) + ss[SS_MAG_BIAS + 1] + sm * noise[j + 1]
-        sv[SV_MAG + 2] = (r02 * bn + r12 * be + r22 * bd) + ss[SS_MAG_BIAS + 2] + sm * noise[j + 2]
+        if ss[SS_FAILURE + F_MAG] == FAILURE_OK:
+            sv[SV_MAG] = (r00 * bn + r10 * be + r20 * bd) + ss[SS_MAG_BIAS] + sm * noise[j]
+            sv[SV_MAG + 1] = (r01 * bn + r11 * be + r21 * bd) + ss[SS_MAG_BIAS + 1] + sm * noise[j + 1]
+            sv[SV_MAG + 2] = (r02 * bn + r12 * be + r22 * bd) + ss[SS_MAG_BIAS + 2] + sm * noise[j + 2]
+        if ss[SS_FAILURE + F_MAG] == FAILURE_OFF:
+            sv[SV_MAG_NEW] = 0.0
         j += 6
 
     alt0 = ss[SS_ORIGIN + 2]
@@ -449,9 +461,12 @@ def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.n
         ss[SS_BARO_BIAS] = ss[SS_GM + 3] * ss[SS_BARO_BIAS] + ss[SS_GM + 4] * noise[j + 1]
         pressure = isa_pressure_pa(alt) + ss[SS_BARO_BIAS] + ss[SS_SIGMA + 3] * noise[j]
         j += 2
-        sv[SV_PRESSURE] = pressure
-        sv[SV_TEMPERATURE] = isa_temperature_k(alt) - _KELVIN_OFFSET
-        sv[SV_PRESSURE_ALT] = isa_pressure_altitude_m(pressure)
+        if ss[SS_FAILURE + F_BARO] == FAILURE_OK:
+            sv[SV_PRESSURE] = pressure
+            sv[SV_TEMPERATURE] = isa_temperature_k(alt) - _KELVIN_OFFSET
+            sv[SV_PRESSURE_ALT] = isa_pressure_altitude_m(pressure)
+        if ss[SS_FAILURE + F_BARO] == FAILURE_OFF:
+            sv[SV_BARO_NEW] = 0.0
 
     lat0, lon0, m_n, m_e = ss[SS_ORIGIN], ss[SS_ORIGIN + 1], ss[SS_ORIGIN + 3], ss[SS_ORIGIN + 4]
     k = t_us // int(ss[SS_PERIOD + GPS])
@@ -474,9 +489,12 @@ def sense(t_us: int, tv: np.ndarray, ss: np.ndarray, sv: np.ndarray, noise: np.n
             m_n,
             m_e,
         )
-        sv[SV_GPS_LAT], sv[SV_GPS_LON], sv[SV_GPS_ALT] = lat, lon, alt
-        for i in range(3):
-            sv[SV_GPS_VEL + i] = tv[TV_VEL + i] + sgv * noise[j + 3 + i]
+        if ss[SS_FAILURE + F_GPS] == FAILURE_OK:
+            sv[SV_GPS_LAT], sv[SV_GPS_LON], sv[SV_GPS_ALT] = lat, lon, alt
+            for i in range(3):
+                sv[SV_GPS_VEL + i] = tv[TV_VEL + i] + sgv * noise[j + 3 + i]
+        if ss[SS_FAILURE + F_GPS] == FAILURE_OFF:  # the receiver silent: no HIL_GPS
+            sv[SV_GPS_NEW] = 0.0
         j += 9
         vn, ve = sv[SV_GPS_VEL], sv[SV_GPS_VEL + 1]
         sv[SV_GPS_SPEED] = math.hypot(vn, ve)
