@@ -128,5 +128,7 @@ def test_battery_time_remaining_follows_the_estimate_in_flight():
         cap = ap.params.get("BAT1_CAPACITY")
         expect = ap.battery.remaining * cap * 3.6 / ap.battery.current_a
         assert b.time_remaining == pytest.approx(expect, rel=0.1)  # minutes of hover, not 0
-        assert 300 < b.time_remaining < 3600 < ground.time_remaining
+        assert 300 < b.time_remaining < 3600
+        # on the ground only the avionics draw current: far longer, or 0 (unknown) before a current is seen
+        assert ground.time_remaining == 0 or ground.time_remaining > 3600
     assert v.error is None
