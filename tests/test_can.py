@@ -13,6 +13,7 @@ pytest.importorskip("can")
 from can_util import Listener  # noqa: E402
 
 from bridges.can import DroneCanNode, parse_bus  # noqa: E402
+from bridges.can import node as can_node  # noqa: E402
 from sitl.runner import run_scenario  # noqa: E402
 from sitl.scenario import load_scenario  # noqa: E402
 
@@ -77,6 +78,30 @@ def test_values_are_the_truth_within_float16(monkeypatch):
     for k, m in enumerate(esc_at_0):
         assert m.current == pytest.approx(i_esc[k], rel=F16_REL)
         assert m.rpm == round(w[k] * 60 / (2 * math.pi))
+
+
+def test_close_wakes_a_pausing_sender_and_delivers_everything(monkeypatch):
+    # a duty cycle of 0.1 %: the sender pauses ~1000x its work after each snapshot (seconds);
+    # close() must cut the pause short and drain, not shut the bus under a sleeping sender
+    monkeypatch.setattr(can_node, "MAX_DUTY", 0.001)
+    channel = f"test-{uuid.uuid4().hex[:8]}"
+    listener = Listener(channel)
+    node = DroneCanNode(f"virtual:{channel}", node_id=43)
+    run_scenario(load_scenario("hover", {"duration": 0.2}), progress=False, taps=[node])
+    listener.close(expect_esc=4 * 11)
+    assert node.stats["dropped"] == 0 and node.stats["sent_snapshots"] == node.stats["queued"]
+    assert len(listener.got["esc"]) == 4 * 11
+
+
+def test_undrained_snapshots_are_counted_as_dropped(monkeypatch):
+    # no time to drain at all: whatever the sender has not sent is counted, nothing lost silently
+    monkeypatch.setattr(can_node, "DRAIN_TIMEOUT_S", 0.0)
+    monkeypatch.setattr(can_node, "MAX_DUTY", 0.001)
+    node = DroneCanNode(f"virtual:test-{uuid.uuid4().hex[:8]}", node_id=44)
+    run_scenario(load_scenario("hover", {"duration": 0.5}), progress=False, taps=[node])
+    s = node.stats
+    assert s["queued"] == 26 + 6 + 1 and s["dropped"] > 0
+    assert s["sent_snapshots"] + s["dropped"] == s["queued"] and s["bus_errors"] == 0
 
 
 def test_absent_bus_is_reported_once_and_not_fatal(caplog):

@@ -18,10 +18,12 @@ warning) and counted in :attr:`DroneCanNode.stats`; none of them stops the run.
 
 The sender's work is Python (dronecan builds and encodes each message in ~0.1 ms) and holds the
 GIL, so an unbounded sender halves an as-fast-as-possible loop. It is held to a duty cycle of
-:data:`MAX_DUTY` of one core (it sleeps ``work x (1/MAX_DUTY - 1)`` after each snapshot): ~10x
+:data:`MAX_DUTY` of one core (it sleeps ``work x (1/MAX_DUTY - 1)`` after each snapshot, ``work``
+being the thread's own CPU time, so waiting for a loaded CPU does not stretch the pause): ~10x
 real time is published in full; a faster run fills the queue and drops (counted, reported once),
-as a real 1 Mbit/s bus would have to. On :meth:`DroneCanNode.close` the queue is drained at full
-speed.
+as a real 1 Mbit/s bus would have to. On :meth:`DroneCanNode.close` the pause is cut short and the
+queue drained at full speed (at most :data:`DRAIN_TIMEOUT_S`); whatever is still unsent then is
+counted as dropped: every snapshot is either sent or counted, never lost silently.
 
 Bus spec: ``virtual`` (python-can's in-process bus, channel ``quadsitl``), ``virtual:NAME``,
 or ``socketcan:IFACE`` (e.g. ``socketcan:vcan0``).
@@ -64,6 +66,7 @@ NODE_STATUS_DIVIDER = 50
 NOMINAL_CELL_V = 3.7
 QUEUE_SIZE = 512
 MAX_DUTY = 0.2  # the sender thread's share of a core (of the GIL) while the simulation runs
+DRAIN_TIMEOUT_S = 10.0  # close() waits this long for the queue to drain (a full queue is ~0.1-1 s)
 
 
 def parse_bus(spec: str) -> tuple[str, str]:
@@ -100,7 +103,14 @@ class DroneCanNode:
         parse_bus(bus)  # fail early on a bad spec
         self.bus_spec = bus
         self.node_id = node_id
-        self.stats = {"queued": 0, "sent_frames": 0, "sent_transfers": 0, "dropped": 0, "bus_errors": 0}
+        self.stats = {
+            "queued": 0,
+            "sent_snapshots": 0,
+            "sent_frames": 0,
+            "sent_transfers": 0,
+            "dropped": 0,
+            "bus_errors": 0,
+        }  # every queued snapshot ends up sent or dropped: queued == sent_snapshots + dropped (bus up)
         self._queue: queue.Queue[tuple[Any, ...] | None] = queue.Queue(queue_size)
         self._warned: set[str] = set()
         self._bus: Any = None
@@ -109,7 +119,8 @@ class DroneCanNode:
         self._transfer_ids: dict[str, int] = {}
         self._power_avg_w = 0.0
         self._sim: Any = None
-        self._draining = False
+        self._draining = threading.Event()  # set by close(): no duty cycle, wake a pausing sender
+        self._abort = False  # set by close() after DRAIN_TIMEOUT_S: count the rest as dropped
 
     # --- the Tap protocol -----------------------------------------------------------------------
     def start(self, sim: Any, flight_state: Callable[[], Any] | None = None) -> None:
@@ -153,15 +164,32 @@ class DroneCanNode:
             self._put(("status", time_us // 1_000_000))
 
     def close(self) -> None:
-        """Drain the queue (at most ~2 s), stop the thread and shut the bus down."""
+        """Drain the queue (at most :data:`DRAIN_TIMEOUT_S`), stop the thread, shut the bus down.
+
+        The bus is shut down only once the sender has stopped; a snapshot not sent by then is
+        counted in ``stats["dropped"]``.
+        """
         if self._thread is not None:
-            self._draining = True  # the run is over: no duty cycle
+            self._draining.set()  # the run is over: no duty cycle, and a pause in progress ends
+            t_end = time.monotonic() + DRAIN_TIMEOUT_S
             try:
-                self._queue.put(None, timeout=2.0)
+                self._queue.put(None, timeout=DRAIN_TIMEOUT_S)
             except queue.Full:
                 pass
-            self._thread.join(timeout=5.0)
+            self._thread.join(timeout=max(0.0, t_end - time.monotonic()))
+            if self._thread.is_alive():  # a bus too slow to drain: stop after the frame in flight
+                self._abort = True
+                self._warn("drain", f"DroneCAN: not drained in {DRAIN_TIMEOUT_S:g} s, rest dropped")
+                self._queue.put(None)  # room soon: the sender now discards; a second mark is harmless
+                self._thread.join()
             self._thread = None
+            while True:  # left behind by an aborted drain (or the stop mark that found no room)
+                try:
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if item is not None:
+                    self.stats["dropped"] += 1
         if self._bus is not None:
             self._bus.shutdown()
             self._bus = None
@@ -233,10 +261,14 @@ class DroneCanNode:
             item = self._queue.get()
             if item is None:
                 return
-            t0 = time.perf_counter()
+            if self._abort:
+                self.stats["dropped"] += 1
+                continue
+            t0 = time.thread_time()  # this thread's CPU time: a loaded machine does not inflate it
             self._send_item(item, can, Transfer)
-            if not self._draining:
-                time.sleep((time.perf_counter() - t0) * pause)  # leave the GIL to the simulation
+            self.stats["sent_snapshots"] += 1
+            if not self._draining.is_set():
+                self._draining.wait((time.thread_time() - t0) * pause)  # leave the GIL to the simulation
 
     def _send_item(self, item: tuple[Any, ...], can: Any, Transfer: Any) -> None:  # noqa: N803
         for msg in self.messages(item):
