@@ -175,6 +175,8 @@ def test_sitl_run_report_from_the_command_line(tmp_path, capsys):
     out = capsys.readouterr().out
     assert f"report        {report}" in out
     assert "\nlog " not in out  # the report's temporary log is not announced as the run's log
+    for kind in ("battery_temperature", "motor_temperature", "esc_temperature"):  # the thermal columns
+        assert f'data-plot="{kind}"' in report.read_text(encoding="utf-8")
     page = report.read_text(encoding="utf-8")
     p = _Collect()
     p.feed(page)

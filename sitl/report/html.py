@@ -3,9 +3,10 @@
 Top to bottom: the verdict banner and the requirement table (pass / fail in colour, the margin in
 the requirement's unit, the one-line reason of :mod:`sitl.requirements`), the summary figures,
 then the plots (altitude with its set-point, ground track, battery voltage / current / state of
-charge, per-motor current and speed, energy per phase, the phase and events timeline) and the
-events table. The summary is also embedded verbatim as JSON (``<script type="application/json"
-id="sitl-summary">``) so a tool can read the figures back from the file.
+charge, per-motor current and speed, battery / motor / ESC temperatures when the log has them,
+energy per phase, the phase and events timeline) and the events table. The summary is also
+embedded verbatim as JSON (``<script type="application/json" id="sitl-summary">``) so a tool can
+read the figures back from the file.
 """
 
 from __future__ import annotations
@@ -214,15 +215,17 @@ def _plots_html(
             markers,
         )  # fmt: skip
     )
-    for temp in sorted(k for k in log if k.startswith("battery_temp") or k.endswith("_temp_c")):
+    if "battery_temperature_c" in log:
+        series = [Series("battery [°C]", _col(log, "battery_temperature_c"))]  # type: ignore[arg-type]
         parts.append(
-            time_plot(t, [Series(f"{temp}", _col(log, temp))], "temperature [°C]", temp, temp, markers)
-        )  # type: ignore[arg-type]
-
+            time_plot(t, series, "temperature [°C]", "battery temperature", "battery_temperature", markers)
+        )
     parts.append("<h2>Motors</h2>")
     for stem, unit, label, kind in (
         ("motor_current_{k}_a", "A", "motor current", "motor_current"),
         ("rotor_speed_{k}_rad_s", "rad/s", "rotor speed", "motor_speed"),
+        ("motor_temperature_{k}_c", "°C", "motor winding temperature", "motor_temperature"),
+        ("esc_temperature_{k}_c", "°C", "ESC temperature", "esc_temperature"),
     ):
         series = [
             Series(f"motor {k} [{unit}]", _col(log, stem.format(k=k)))  # type: ignore[arg-type]
