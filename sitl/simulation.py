@@ -16,7 +16,7 @@ import numpy as np
 
 from common.jit import njit
 from powertrain.battery import state_of_charge
-from powertrain.thermal import KELVIN_OFFSET, arrhenius_factor, copper_resistance_factor, isa_air_density
+from powertrain.thermal import KELVIN_OFFSET, isa_air_density
 from sitl.scenario import Scenario, ScenarioError
 from vehicle.airframe import Airframe, load_airframe
 from vehicle.kernel import step_many, thermal_step
@@ -34,6 +34,8 @@ from vehicle.layout import (
     A_IMPACT_N,
     A_OCV,
     A_ON_GROUND,
+    A_R0_DEV,
+    A_RM_DEV,
     A_THROTTLE,
     A_THRUST,
     A_VBUS,
@@ -44,15 +46,9 @@ from vehicle.layout import (
     P_ARMED,
     P_BAT_CAP,
     P_BAT_NS,
-    P_BAT_R0,
-    P_BAT_R0_TA,
     P_BAT_SOC0,
-    P_BAT_T_REF,
     P_EXT_FORCE,
     P_GRAVITY,
-    P_MOT_ALPHA,
-    P_MOT_T_REF,
-    P_MOTOR_R,
     P_RHO,
     P_T_AMB,
     P_THERMAL,
@@ -284,17 +280,11 @@ class Simulation:
 
     def hover(self) -> HoverPoint:
         """Hover equilibrium of the vehicle as it is now (mass, payload force, battery state)."""
-        p = self.p
-        if p[P_THERMAL] > 0.5:  # the resistances at the temperatures the parts are at now
-            p = p.copy()
-            t_bat = p[P_T_AMB] + self.x[X_DT_BAT]
-            if self.choice.battery in ("shepherd", "thevenin"):
-                p[P_BAT_R0] *= arrhenius_factor(t_bat, p[P_BAT_T_REF], p[P_BAT_R0_TA])
-            winding_rise = float(np.mean(self.x[X_DT_WINDING : X_DT_WINDING + N_ROTORS]))
-            rise = winding_rise - (p[P_MOT_T_REF] - p[P_T_AMB])
-            p[P_MOTOR_R] *= copper_resistance_factor(rise, p[P_MOT_ALPHA])
-        emf = pack_emf(p, self.ocv_soc, self.ocv_v, self.soc) - self.x[X_RC] - self.x[X_RC + 1]
-        return hover_point(p, self.rot, emf)
+        # the resistances at the parts' temperatures, as the last thermal update left them in aux
+        aux = self.aux
+        f_motor = 1.0 + (aux[A_RM_DEV] + aux[A_RM_DEV + 1] + aux[A_RM_DEV + 2] + aux[A_RM_DEV + 3]) / N_ROTORS
+        emf = pack_emf(self.p, self.ocv_soc, self.ocv_v, self.soc) - self.x[X_RC] - self.x[X_RC + 1]
+        return hover_point(self.p, self.rot, emf, resistance_factors=(f_motor, 1.0 + aux[A_R0_DEV]))
 
     def truth(self) -> GroundTruth:
         """Snapshot of the ground truth (fresh arrays: safe to keep)."""

@@ -364,7 +364,11 @@ class HoverPoint:
 
 
 def hover_point(
-    p: np.ndarray, rot: np.ndarray, emf_v: float, vertical_force_n: float | None = None
+    p: np.ndarray,
+    rot: np.ndarray,
+    emf_v: float,
+    vertical_force_n: float | None = None,
+    resistance_factors: tuple[float, float] = (1.0, 1.0),
 ) -> HoverPoint:
     """Hover equilibrium: thrust = weight (+ the external force) shared equally by the rotors.
 
@@ -379,7 +383,8 @@ def hover_point(
     else:
         w = thrust / k1
     model = int(p[P_MOTOR_MODEL])
-    ke, r_m = p[P_MOTOR_KE], p[P_MOTOR_R]
+    # the thermal laws' factors (motor winding, pack R0) at the parts' temperatures: 1 = reference
+    ke, r_m = p[P_MOTOR_KE], p[P_MOTOR_R] * resistance_factors[0]
     if model == MOTOR_MODELS["dc_locked"]:
         # the library's locked shaft: thrust follows v/k_e, the blade spins up on the drag alone
         v_m = ke * w
@@ -401,7 +406,7 @@ def hover_point(
         p_conv, g_conv = averaged_input_load(
             p[P_CONV_DUTY], p[P_CONV_VSET], p[P_CONV_ETA], p[P_LOAD_P], p[P_LOAD_R]
         )
-    r_series = p[P_BAT_R0] if int(p[P_BAT_MODEL]) != BATTERY_MODELS["ideal"] else 0.0
+    r_series = p[P_BAT_R0] * resistance_factors[1] if int(p[P_BAT_MODEL]) != BATTERY_MODELS["ideal"] else 0.0
     p_total = n * p_motor / eta + p_conv
     v_bus = bus_voltage(emf_v, r_series, p_total, g_conv, 0.0)
     if model == MOTOR_MODELS["ideal"]:
