@@ -200,3 +200,32 @@ def test_hot_pack_warns_derates_and_lands_from_battery_status_alone():
     assert "Failsafe: battery temperature, landing" in texts
     assert res.touchdown_time_s is not None and res.touchdown_time_s < 60.0
     assert res.max_battery_temperature_c >= 45.1
+
+
+def test_validation_study_prints_each_check_and_exits_1_on_a_missed_bound(tmp_path, monkeypatch, capsys):
+    """`sitl study validation`: one line per check against the UIUC table; a tighter bound than the
+    model meets makes the command exit 1."""
+    import argparse
+
+    from sitl.study import validation
+    from sitl.study.cli import cmd_study_validation
+
+    rpm, ct, _cp = validation.read_uiuc_static()
+    assert rpm.size == 16 and 0.10 < ct.min() < ct.max() < 0.14  # the file as published
+    args = argparse.Namespace(out=str(tmp_path), no_plots=True)
+    code = cmd_study_validation(args)
+    out = capsys.readouterr().out
+    lines = [ln for ln in out.splitlines() if ln.startswith("validation ")]
+    assert len(lines) == 2 and all(" rms error " in ln and "(bound " in ln for ln in lines)
+    assert code == 0 and (tmp_path / "validation.md").is_file()
+    monkeypatch.setattr(validation, "RELATIVE_BOUND", 0.01)
+    assert cmd_study_validation(args) == 1
+
+
+def test_thermal_study_refuses_an_impossible_ambient(capsys):
+    import argparse
+
+    from sitl.study.cli import cmd_study_thermal
+
+    code = cmd_study_thermal(argparse.Namespace(ambient=[-300.0], out="unused", no_plots=True))
+    assert code == 2 and "--ambient -300 is out of range" in capsys.readouterr().err

@@ -50,6 +50,15 @@ def add_study_parser(sub: Any) -> None:
         "--ambient", type=float, action="append", metavar="DEGC", help="ambient(s) instead of -10, 0, 25, 40"
     )
     t.set_defaults(func=cmd_study_thermal)
+    v = kinds.add_parser(
+        "validation",
+        help="the models against published measurements; exit 1 when a bound is missed",
+        description="Compare the models with public measured data (sitl/data/validation/SOURCE.md); "
+        "print one line per comparison, write a Markdown report with figures.",
+    )
+    v.add_argument("--out", default="out/study-validation", metavar="DIR", help="report folder")
+    v.add_argument("--no-plots", action="store_true", help="no PNG figures")
+    v.set_defaults(func=cmd_study_validation)
 
 
 def cmd_study_paper(args: argparse.Namespace) -> int:
@@ -112,4 +121,19 @@ def cmd_study_thermal(args: argparse.Namespace) -> int:
     print(thermal.table(cases))
     path = thermal.write_report(cases, Path(args.out), plots=not args.no_plots)
     print(f"report {path}")
+    return 0
+
+
+def cmd_study_validation(args: argparse.Namespace) -> int:
+    from sitl.study import validation
+
+    checks = validation.run_checks()
+    for c in checks:
+        print(c.line())
+    path = validation.write_report(checks, Path(args.out), plots=not args.no_plots)
+    print(f"report {path}")
+    missed = [c.name for c in checks if not c.passed]
+    if missed:
+        print(f"bound missed: {', '.join(missed)}", file=sys.stderr)
+        return 1
     return 0
