@@ -109,7 +109,7 @@ def _window(v: Any, probe: Probe, seconds: float) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from bridges.mavlink.backend import ServedVehicle, ground_scenario
+    from sitl.run_loop import ServedVehicle, ground_scenario
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--rate", type=float, default=50_000.0, help="datagrams/s")

@@ -454,7 +454,7 @@ def run(
     progress: bool = False,
 ) -> dict[str, Any]:
     """Fuzz a served vehicle with ``packets`` datagrams; the report as a dict (see the module doc)."""
-    from bridges.mavlink.backend import ServedVehicle
+    from sitl.run_loop import ServedVehicle
 
     if port is None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:

@@ -14,7 +14,11 @@ import os
 from collections.abc import Callable
 from typing import TypeVar
 
+from common.compile_cache import set_default_numba_cache_dir
+
 F = TypeVar("F", bound=Callable)
+
+set_default_numba_cache_dir()  # before numba loads: the compile cache never goes into the source tree
 
 try:  # numba is a declared dependency; the fallback keeps the code importable without it
     import numba as _numba

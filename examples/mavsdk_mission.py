@@ -5,7 +5,7 @@ Written like MAVSDK-Python's ``examples/mission.py``: connect, watch the mission
 three waypoints (25 m, 10 m/s, fly-through) with return-to-launch after the mission, wait for a
 global position and home, arm, start the mission, and return once the vehicle has landed.
 
-    sitl run --serve                      # in one terminal: the simulated quad, sending to 14540
+    sitl run                              # in one terminal: the simulated quad, sending to 14540
     python examples/mavsdk_mission.py     # in another (default udpin://0.0.0.0:14540)
     python examples/mavsdk_mission.py udpin://0.0.0.0:14541 --grpc-port 50052   # sitl run --instance 1
 

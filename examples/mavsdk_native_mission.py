@@ -6,7 +6,7 @@ process): connect, wait for the autopilot and its health, upload three waypoints
 fly-through) with return-to-launch after the mission, arm, start, and return once the vehicle has
 landed and disarmed.
 
-    sitl run --serve
+    sitl run
     python examples/mavsdk_native_mission.py                      # udpin://0.0.0.0:14540
     python examples/mavsdk_native_mission.py udpin://0.0.0.0:14541   # sitl run --instance 1
 

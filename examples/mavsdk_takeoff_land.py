@@ -6,7 +6,7 @@ the vehicle's takeoff altitude (``MIS_TAKEOFF_ALT``; ``--altitude`` sets it firs
 ``--hover`` seconds of *vehicle* time once there (the upstream example sleeps 10 s of wall time;
 waiting on telemetry also works at ``sitl run --speedup N``), land and wait until landed.
 
-    sitl run --serve
+    sitl run
     python examples/mavsdk_takeoff_land.py                       # udpin://0.0.0.0:14540
     python examples/mavsdk_takeoff_land.py udpin://0.0.0.0:14541 --grpc-port 50052
 

@@ -22,7 +22,7 @@ autopilot, ``enabled = true`` alone flies with defaults)::
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -57,6 +57,7 @@ from sitl.messages import (
     HilStateQuaternion,
     build_battery_status,
     build_hil_gps,
+    build_hil_sensor,
     build_messages,
     hil_state_quaternion_into,
     hil_state_quaternion_record,
@@ -456,10 +457,22 @@ def run_scenario_script(table: Mapping[str, Any], ap: Autopilot, time_us: int) -
 
 
 class EmbeddedAutopilotBackend:
-    """Backend protocol (docs/ARCHITECTURE.md): the embedded autopilot flying a Simulation."""
+    """Backend protocol (docs/ARCHITECTURE.md): the embedded autopilot flying a Simulation.
+
+    Each tick samples the sensors once and hands the records to the autopilot; the bridges that
+    attach to the vehicle (the MAVLink endpoint) read the latest ones with :meth:`latest_records`
+    and get the autopilot's events through :attr:`event_sinks` (``sink(time_us, severity, text)``).
+    ``mission_items`` (``--mission FILE``, ``sitl fly``) are loaded before the first tick; with
+    ``auto_start`` the vehicle arms as soon as it is armable and flies them.
+    """
 
     def __init__(
-        self, sim: Any, params: Mapping[str, float] | None = None, table: Mapping[str, Any] | None = None
+        self,
+        sim: Any,
+        params: Mapping[str, float] | None = None,
+        table: Mapping[str, Any] | None = None,
+        mission_items: Sequence[MissionItem] | None = None,
+        auto_start: bool = False,
     ) -> None:
         self.sim = sim
         scenario = sim.scenario
@@ -481,11 +494,28 @@ class EmbeddedAutopilotBackend:
         self._hs = np.zeros(HS_SIZE)  # HIL_SENSOR array record of the compiled ticks (EKF)
         self._script_done = False
         self.events: list[tuple[int, int, str]] = []  # (time_us, severity, text), kept for reports
-        self.keep_events = True
+        self.keep_events = True  # False: events stay in the autopilot for its owner to pop
+        self.event_sinks: list[Any] = []  # bridges: sink(time_us, severity, text) for each event
+        # bridges that need every control tick (a stream above the endpoint's rate): objects with
+        # wants_ticks() -> bool (while True, the compiled path is off) and control_tick(time_us)
+        self.tick_bridges: list[Any] = []
+        self.mission_items = list(mission_items or [])
+        self._auto_phase = "arm" if auto_start and self.mission_items else ""
+        # the latest records of the sensors (for the bridges): HIL_SENSOR is built on demand
+        # after compiled ticks (they do not build it), from the sample of the last tick
+        self._hil_sensor: Any = None
+        self._hil_sensor_us = -1  # the tick of _hil_sensor; != _sensed_us: stale
+        self._sensed_us = -1  # the last tick whose sensors were sampled
+        self._hil_gps: Any = None
+        self._battery: Any = None
 
     # --- Backend protocol
     def start(self) -> None:
-        pass
+        """Load the mission items (a refused mission is a one-line ScenarioError)."""
+        if self.mission_items:
+            r = self.autopilot.set_mission(self.mission_items)
+            if getattr(r, "result", 0) != 0:
+                raise ScenarioError([f"mission refused by the autopilot: {r.reason}"])
 
     def stop(self) -> None:
         pass
@@ -502,15 +532,44 @@ class EmbeddedAutopilotBackend:
         hsq = hil_state_quaternion_record(self._hsq)
         ap = self.autopilot
         cmd = ap.update(time_us, hil_sensor, hil_gps, hsq, battery)
+        self._keep_records(time_us, hil_sensor, hil_gps, battery)
         if not self._script_done:
             self._script(time_us)
+        if self._auto_phase:
+            self._auto_fly()
         self._last = cmd
-        if self.keep_events and ap.has_events:
-            for sev, text in ap.pop_events():
-                self.events.append((time_us, sev, text))
+        if self.keep_events and ap.has_events:  # keep_events False: the owner pops them
+            self._emit(time_us, ap.pop_events())
+        for bridge in self.tick_bridges:
+            bridge.control_tick(time_us)
 
     def actuator_command(self) -> HilActuatorControls | None:
         return self._last
+
+    # --- what the bridges read
+    def latest_records(self) -> tuple[Any, Any, Any]:
+        """(HIL_SENSOR, HIL_GPS, BATTERY_STATUS): the latest record of each the autopilot got (None
+        before the first), the HIL_SENSOR of the last tick's sample."""
+        if self._hil_sensor_us != self._sensed_us and self._sensed_us >= 0:
+            self._hil_sensor = build_hil_sensor(self.sim.sensors.current_sample(self._sensed_us))
+            self._hil_sensor_us = self._sensed_us
+        return self._hil_sensor, self._hil_gps, self._battery
+
+    def _keep_records(self, time_us: int, hil_sensor: Any, hil_gps: Any, battery: Any) -> None:
+        self._sensed_us = time_us
+        if hil_sensor is not None:
+            self._hil_sensor, self._hil_sensor_us = hil_sensor, time_us
+        if hil_gps is not None:
+            self._hil_gps = hil_gps
+        if battery is not None:
+            self._battery = battery
+
+    def _emit(self, time_us: int, events: list[tuple[int, str]]) -> None:
+        for sev, text in events:
+            if self.keep_events:
+                self.events.append((time_us, sev, text))
+            for sink in self.event_sinks:
+                sink(time_us, sev, text)
 
     def run_ticks(self, time_us: int, n: int) -> int:
         """The scheduler's hot path: up to ``n`` ticks at ``rate_hz`` from ``time_us``, physics between.
@@ -528,10 +587,12 @@ class EmbeddedAutopilotBackend:
         sim = self.sim
         dt_us = sim.physics_dt_us
         lead = (time_us - sim.time_us) // dt_us  # physics steps to the first tick
-        if not self._script_done or self._last is None or n <= 0 or lead < 0:
+        if not self._script_done or self._auto_phase or self._last is None or n <= 0 or lead < 0:
             return 0
         if sim.external_battery is not None:  # every physics step couples an imported battery FMU
             return 0
+        if any(b.wants_ticks() for b in self.tick_bridges):
+            return 0  # a bridge reads every tick's records (e.g. HIGHRES_IMU asked for at 200 Hz)
         ap = self.autopilot
         state = ap.control_tick_state()
         if state is None:
@@ -578,6 +639,7 @@ class EmbeddedAutopilotBackend:
         sim.time_us = t
         if k:
             last_us = t if why == TICKS_DONE else t - steps * dt_us
+            self._sensed_us = last_us
             # the last tick was the resumed one: its record is the one the autopilot got
             rec = resumed if k == 1 and resumed is not None else hil_state_quaternion_record(hsq)
             ap.finish_control_ticks(last_us, rec)
@@ -598,15 +660,42 @@ class EmbeddedAutopilotBackend:
         ap = self.autopilot
         hsq = hil_state_quaternion_record(self._hsq)
         ap.update_before_control(time_us, None, hil_gps, hsq, battery)
-        if self.keep_events and ap.has_events:
-            for sev, text in ap.pop_events():
-                self.events.append((time_us, sev, text))
+        self._sensed_us = time_us
+        if hil_gps is not None:
+            self._hil_gps = hil_gps
+        if battery is not None:
+            self._battery = battery
+        if self.keep_events and ap.has_events:  # keep_events False: the owner pops them
+            self._emit(time_us, ap.pop_events())
         sim.set_armed(bool(self._last.mode & MAV_MODE_FLAG_SAFETY_ARMED))
         return hsq
 
-    # --- the scenario's script
+    # --- the scenario's script, the mission file's auto start
     def _script(self, time_us: int) -> None:
         done, refusal = run_scenario_script(self.table, self.autopilot, time_us)
         self._script_done = done
         if refusal:
-            self.events.append((time_us, 2, refusal))
+            self._emit(time_us, [(2, refusal)])
+
+    def _auto_fly(self) -> None:
+        """``--mission``: arm as soon as the pre-arm checks pass, then start the mission."""
+        ap = self.autopilot
+        if self._auto_phase == "arm":
+            if ap.arm().result == 0:
+                self._auto_phase = "start"
+        elif self._auto_phase == "start":
+            r = ap.start_mission(0)
+            self._auto_phase = "" if r.result == 0 else "start"
+
+
+def scale_link_timeouts(autopilot: Autopilot, speedup: float | None) -> None:
+    """At a speed-up of N, client set-point streams (wall-clock rates) arrive N times sparser in sim time:
+    raise the link-loss timeouts COM_OF_LOSS_T, COM_RC_LOSS_T, COM_DL_LOSS_T to N x their values."""
+    if speedup is None or speedup <= 1.0:
+        return
+    params = autopilot.params
+    for name in ("COM_OF_LOSS_T", "COM_RC_LOSS_T", "COM_DL_LOSS_T"):  # offboard, stick, GCS heartbeat
+        if name in params:
+            d = params.definition(name)
+            value = min(d.hi, params.get(name) * speedup)
+            params.set(name, round(value) if d.type == 6 else value)  # COM_DL_LOSS_T is INT32

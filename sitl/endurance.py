@@ -14,17 +14,13 @@ from __future__ import annotations
 
 import json
 import math
-import time
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import bridges.fmi  # noqa: F401  (fills the core hooks for imported FMUs: battery, load checks)
-from bridges.logs.columnar import AUTOPILOT_COLUMNS, ColumnarLog, FlightState
 from sitl.autopilot.battery import WARNING_NAMES
-from sitl.autopilot.types import MAIN_AUTO, MODE_NAMES, SUB_LAND, SUB_RTL
-from sitl.embedded import EmbeddedAutopilotBackend
+from sitl.autopilot.types import MAIN_AUTO, SUB_LAND, SUB_RTL
 from sitl.requirements import (
     DEFAULT_MAX_IMPACT_M_S,
     Requirement,
@@ -32,10 +28,8 @@ from sitl.requirements import (
     exit_code_and_line,
     standard_requirements,
 )
-from sitl.runner import backend_task
+from sitl.run_loop import Vehicle, run_vehicles
 from sitl.scenario import Scenario
-from sitl.scheduler import Scheduler
-from sitl.simulation import Simulation
 from vehicle.layout import A_CUT, X_POS
 
 DEFAULT_TABLE = {"takeoff_s": 1.0, "takeoff_alt_m": 5.0}
@@ -80,13 +74,12 @@ class EnduranceResult:
 
 
 class _Monitor:
-    def __init__(self, sim: Simulation, backend: EmbeddedAutopilotBackend) -> None:
-        self.sim, self.backend = sim, backend
-        self.ap = backend.autopilot
-        self.takeoff_us: int | None = None
-        self.touchdown_us: int | None = None
-        self.soc_td: float | None = None
-        self.rem_td: float | None = None
+    """The endurance figures beyond the flight monitor's: battery thresholds, altitude lost, why it ended."""
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.sim = vehicle.sim
+        self.ap = vehicle.autopilot
+        self.flight = vehicle.monitor  # takeoff, touchdown, state of charge at touchdown
         self.thresholds: dict[str, float | None] = {WARNING_NAMES[k]: None for k in (1, 2, 3)}
         self.alt_low_since: int | None = None
         self.alt_lost_us: int | None = None
@@ -100,12 +93,6 @@ class _Monitor:
             if self.thresholds[name] is None:
                 self.thresholds[name] = time_us * 1e-6
         flying = ap.armed and not ap.landed
-        if flying and self.takeoff_us is None:
-            self.takeoff_us = time_us
-        if self.takeoff_us is not None and self.touchdown_us is None and ap.landed:
-            self.touchdown_us = time_us
-            self.soc_td = sim.soc
-            self.rem_td = ap.status.battery_remaining_pct
         # altitude hold: only while a position set-point is held (not landing, not taking off)
         sp_d = ap.setpoint.pos[2]
         landing = ap.mode in ((MAIN_AUTO, SUB_LAND), (MAIN_AUTO, SUB_RTL))
@@ -118,69 +105,43 @@ class _Monitor:
                     self.alt_lost_us = self.alt_low_since
             else:
                 self.alt_low_since = None
-        if self.touchdown_us is not None and not ap.armed:
+
+    def stop(self) -> bool:
+        """Why the flight is over ("" while it is not), after every task of the tick has run."""
+        if self.flight.touchdown_us is not None and not self.ap.armed:
             self.reason = "landed and disarmed"
-        elif sim.aux[A_CUT] > 0.5:
+        elif self.sim.aux[A_CUT] > 0.5:
             self.reason = "battery cut-off"
         elif self.alt_lost_us is not None:
             self.reason = "altitude could no longer be held"
-
-    def stop(self) -> bool:
         return bool(self.reason)
 
 
-def autopilot_flight_state(ap: Any) -> Callable[[], FlightState]:
-    """What the embedded autopilot ``ap`` reports to a log: armed, mode name, position set-point."""
-
-    def state() -> FlightState:
-        sp = ap.setpoint.pos
-        return FlightState(bool(ap.armed), MODE_NAMES.get(ap.mode, str(ap.mode)),
-                           (float(sp[0]), float(sp[1]), float(sp[2])))  # fmt: skip
-
-    return state
-
-
-def run_endurance(scenario: Scenario, log_path: str | Path | None = None) -> EnduranceResult:
-    """Fly the endurance flight of ``scenario`` (see the module docstring); ``log_path``: a
-    columnar log of it, with the autopilot's mode and set-point columns (for ``--report``)."""
-    sim = Simulation(scenario)
+def run_endurance(
+    scenario: Scenario, log_path: str | None = None, taps: Sequence[Any] = (), tlog: Any = None
+) -> EnduranceResult:
+    """Fly the endurance flight of ``scenario`` (see the module docstring); ``log_path``, ``taps``
+    and ``tlog`` (a TlogWriter: the telemetry a ground station would have received) as ``sitl run``."""
     table = scenario.autopilot if scenario.autopilot else DEFAULT_TABLE
-    backend = EmbeddedAutopilotBackend(sim, table=table)
-    sched = Scheduler(sim)
-    pl = scenario.payload  # as the runner does: attached at attach_s (now, if 0), released at release_s
-    if pl.mass_kg > 0.0:
-        if pl.attach_s == 0.0:
-            sim.set_payload(True)
-        else:
-            sched.at(round(pl.attach_s * 1e6), lambda _t: sim.set_payload(True), "payload attach")
-        if pl.release_s is not None:
-            sched.at(round(pl.release_s * 1e6), lambda _t: sim.set_payload(False), "payload release")
-    sched.every(backend.rate_hz, backend_task(backend, sim), "autopilot")
-    if scenario.wind.gust_std_m_s > 0.0:  # a steady wind is set once (Simulation), no task to redo it
-        sched.every(50, lambda _t: sim.update_wind(1.0 / 50), "wind")
-    mon = _Monitor(sim, backend)
-    sched.every(MONITOR_RATE_HZ, mon, "endurance monitor")
-    log = None
-    if log_path is not None:
-        log = ColumnarLog(log_path, extra_columns=AUTOPILOT_COLUMNS)
-        sched.every(scenario.log.rate_hz, log.sampler(sim, autopilot_flight_state(backend.autopilot)), "log")
-    backend.start()
-    t0 = time.perf_counter()
-    try:
-        sched.run_until(scenario.duration_us, mon.stop)
-    finally:
-        backend.stop()
-        if log is not None:
-            log.close()
-    wall = time.perf_counter() - t0
+    vehicle = Vehicle(scenario, flyer="embedded", script=table, log_path=log_path, taps=taps)
+    if tlog is not None:
+        from sitl.cli.taps import attach_mavlink
+
+        attach_mavlink(vehicle, [], 1, tlog, served=False)
+    mon = _Monitor(vehicle)
+    vehicle.extra_tasks.append((MONITOR_RATE_HZ, mon))
+    interrupted, wall, _ = run_vehicles([vehicle], scenario.duration_us, display=None, stop_when=mon.stop)
+    if interrupted:
+        raise KeyboardInterrupt
+    sim, backend, flight = vehicle.sim, vehicle.embedded, vehicle.monitor
     s = sim.summary()
     end = mon.reason or "duration reached"
     t_end = sim.time_us
-    takeoff = mon.takeoff_us * 1e-6 if mon.takeoff_us is not None else None
-    touchdown = mon.touchdown_us * 1e-6 if mon.touchdown_us is not None else None
-    flight = 0.0
+    takeoff = flight.takeoff_us * 1e-6 if flight.takeoff_us is not None else None
+    touchdown = flight.touchdown_us * 1e-6 if flight.touchdown_us is not None else None
+    flight_s = 0.0
     if takeoff is not None:
-        flight = (touchdown if touchdown is not None else t_end * 1e-6) - takeoff
+        flight_s = (touchdown if touchdown is not None else t_end * 1e-6) - takeoff
 
     def r(x: float | None, nd: int = 6) -> float | None:
         return None if x is None or not math.isfinite(x) else round(float(x), nd)
@@ -192,15 +153,15 @@ def run_endurance(scenario: Scenario, log_path: str | Path | None = None) -> End
         sim_time_s=r(t_end * 1e-6),
         takeoff_time_s=r(takeoff),
         touchdown_time_s=r(touchdown),
-        flight_time_s=r(flight),
+        flight_time_s=r(flight_s),
         threshold_times_s={k: r(v) for k, v in mon.thresholds.items()},
         altitude_lost_time_s=r(mon.alt_lost_us * 1e-6) if mon.alt_lost_us is not None else None,
         min_voltage_v=r(s["min_bus_voltage_v"]),
         energy_battery_j=r(s["energy_battery_j"], 3),
         energy_motors_j=r(s["energy_motors_j"], 3),
-        soc_at_touchdown=r(mon.soc_td),
+        soc_at_touchdown=r(flight.landing_soc),
         final_soc=r(s["final_soc"]),
-        remaining_at_touchdown_pct=r(mon.rem_td, 3),
+        remaining_at_touchdown_pct=r(flight.landing_remaining_pct, 3),
         events=[(round(t * 1e-6, 6), sev, text) for t, sev, text in backend.events],
         impact_speed_m_s=r(s["impact_speed_m_s"]),
         battery_cut_off=bool(s["battery_cut_off"]),

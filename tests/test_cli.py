@@ -67,9 +67,9 @@ def test_run_prints_summary_and_writes_the_documented_log(tmp_path, capsys):
     assert float(last["battery_soc"]) < 1.0  # it drew charge
 
 
-def test_default_run_takes_off_holds_and_serves_mavlink(tmp_path, capsys):
-    """`sitl run` with no scenario flies the default `hold` scenario with the embedded autopilot,
-    served over MAVLink (here on a test port): it takes off to 5 m, holds, and prints the summary."""
+def test_served_hold_takes_off_holds_and_serves_mavlink(tmp_path, capsys):
+    """`sitl run hold` flies its [autopilot] script with the embedded autopilot, served over MAVLink
+    (here on a test port): it takes off to 5 m, holds, and prints the summary."""
     import json
     import socket
 
@@ -81,7 +81,7 @@ def test_default_run_takes_off_holds_and_serves_mavlink(tmp_path, capsys):
     listener = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
     out = tmp_path / "summary.json"
     try:
-        code = main(["run", "--duration", "12", "--speedup", "20", "--quiet", "--json", str(out),
+        code = main(["run", "hold", "--duration", "12", "--speedup", "20", "--quiet", "--json", str(out),
                      "--mavlink", f"udpout://127.0.0.1:{port}"])  # fmt: skip
         hb = listener.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
     finally:

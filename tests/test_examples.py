@@ -21,8 +21,8 @@ from pathlib import Path
 
 import pytest
 
-from bridges.mavlink.backend import ServedVehicle
 from bridges.mavlink.mission_files import load_mission
+from sitl.run_loop import ServedVehicle
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SPEEDUP = 8

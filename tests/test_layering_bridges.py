@@ -14,7 +14,7 @@ from test_layering import imported_modules
 
 ROOT = Path(__file__).resolve().parent.parent
 # the composition layer: it may import bridges (and everything else)
-COMPOSITION = ("sitl.cli", "sitl.runner", "sitl.served", "sitl.endurance", "sitl.pytest_plugin",
+COMPOSITION = ("sitl.cli", "sitl.runner", "sitl.run_loop", "sitl.endurance", "sitl.pytest_plugin",
                "sitl.study", "sitl.sweep", "sitl.report", "sitl.__main__")  # fmt: skip
 
 

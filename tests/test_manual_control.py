@@ -20,7 +20,7 @@ from mavlink_util import command_long, free_udp_port, wait_for
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from bridges.mavlink.backend import ServedVehicle  # noqa: E402
+from sitl.run_loop import ServedVehicle  # noqa: E402
 
 mavsdk = pytest.importorskip("mavsdk_grpc")
 

@@ -281,7 +281,7 @@ def _ack(m, cmd, timeout=5.0):
 @pytest.mark.timeout(120)
 def test_served_vehicle_survives_the_issue_packets_and_keeps_holding():
     """Arm, take off to 10 m, OFFBOARD; then the packets of issue 11. The vehicle keeps flying at 10 m."""
-    from bridges.mavlink.backend import ServedVehicle
+    from sitl.run_loop import ServedVehicle
 
     port = free_udp_port()
     with ServedVehicle([f"udpin://127.0.0.1:{port}"], speedup=5.0) as v:

@@ -21,8 +21,8 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 
 from bridges.mavlink import codec
-from bridges.mavlink.backend import ServedVehicle
 from bridges.mavlink.links import LinkUrlError, parse_url
+from sitl.run_loop import ServedVehicle
 
 GCS_SYS, GCS_COMP = 245, 190
 os.environ.setdefault("MAVLINK20", "1")  # mavutil: MAVLink 2 with the common dialect (ESC_* decode)

@@ -17,7 +17,7 @@ os.environ.setdefault("MAVLINK20", "1")  # mavutil: MAVLink 2, common dialect (P
 from pymavlink import mavutil  # noqa: E402
 
 from bridges.mavlink import protocol_messages  # noqa: E402, F401  (registers PROTOCOL_VERSION)
-from bridges.mavlink.backend import ServedVehicle  # noqa: E402
+from sitl.run_loop import ServedVehicle  # noqa: E402
 
 NEW_STREAMS = ("VIBRATION", "ESTIMATOR_STATUS", "ALTITUDE", "SCALED_PRESSURE", "SERVO_OUTPUT_RAW",
                "NAV_CONTROLLER_OUTPUT", "POSITION_TARGET_LOCAL_NED", "POSITION_TARGET_GLOBAL_INT",

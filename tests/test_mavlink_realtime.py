@@ -9,7 +9,7 @@ from mavlink_util import command_long, free_udp_port, wait_for
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 
-from bridges.mavlink.backend import ServedVehicle
+from sitl.run_loop import ServedVehicle
 
 
 def test_real_time_heartbeat_clock_and_takeoff():

@@ -70,7 +70,7 @@ def test_cli_bad_key_file_is_one_line_exit_2(tmp_path):
 
 @pytest.mark.timeout(120)
 def test_signing_on_refuses_unsigned_and_wrong_key_answers_signed():
-    from bridges.mavlink.backend import ServedVehicle
+    from sitl.run_loop import ServedVehicle
 
     port = free_udp_port()
     v = ServedVehicle([f"udpin://127.0.0.1:{port}"], speedup=5.0)
@@ -101,7 +101,7 @@ def test_signing_on_refuses_unsigned_and_wrong_key_answers_signed():
 
 @pytest.mark.timeout(120)
 def test_setup_signing_from_this_machine_switches_signing_on_then_off():
-    from bridges.mavlink.backend import ServedVehicle
+    from sitl.run_loop import ServedVehicle
 
     port = free_udp_port()
     with ServedVehicle([f"udpin://127.0.0.1:{port}"], speedup=5.0) as v:

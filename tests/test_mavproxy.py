@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from bridges.mavlink.backend import ServedVehicle
+from sitl.run_loop import ServedVehicle
 
 pytest.importorskip("MAVProxy")
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")

@@ -24,7 +24,7 @@ from mavsdk.plugins.action import Action  # noqa: E402
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
 
-from bridges.mavlink.backend import ServedVehicle  # noqa: E402
+from sitl.run_loop import ServedVehicle  # noqa: E402
 
 SPEEDUP = 8.0
 

@@ -179,7 +179,7 @@ def _ack(m, cmd, timeout=5.0):
 
 @pytest.mark.timeout(120)
 def test_pymavlink_do_orbit_command_int_accepted_in_flight():
-    from bridges.mavlink.backend import ServedVehicle
+    from sitl.run_loop import ServedVehicle
 
     port = free_udp_port()
     with ServedVehicle([f"udpin://127.0.0.1:{port}"], speedup=10.0) as v:

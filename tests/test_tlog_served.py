@@ -25,7 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from bridges.logs.tlog import TlogWriter
 from bridges.mavlink import codec
-from bridges.mavlink.backend import ServedVehicle
+from sitl.run_loop import ServedVehicle
 
 os.environ.setdefault("MAVLINK20", "1")
 GCS_SYS, GCS_COMP = 245, 190

@@ -506,6 +506,12 @@ class MavlinkEndpoint:
         self.broadcast(self._hb)
         self.stats.heartbeats += 1
 
+    def send_heartbeat(self) -> None:
+        """Send a HEARTBEAT of the autopilot's state now (an endpoint without its I/O thread, e.g. a
+        headless run's tlog, is sent its 1 Hz heartbeat by its owner in sim time)."""
+        self._refresh_heartbeat()
+        self._send_heartbeat()
+
     def count(self, name: str) -> None:
         self.stats.counters[name] = self.stats.counters.get(name, 0) + 1
 
@@ -866,6 +872,12 @@ class MavlinkEndpoint:
             entry[1] = end
             if end >= names:
                 del self._param_lists[key]
+
+    def has_fast_streams(self) -> bool:
+        """True when a client asked for a stream faster than :data:`ON_TICK_RATE_HZ`: its owner then
+        calls :meth:`fast_streams` at every control tick."""
+        period = 1_000_000 // ON_TICK_RATE_HZ
+        return any(0 < st.interval_us < period for st in self._streams.values())
 
     def fast_streams(self, time_us: int) -> None:
         """Streams asked for faster than :data:`ON_TICK_RATE_HZ` (HIGHRES_IMU up to 250 Hz): called

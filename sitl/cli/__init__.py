@@ -16,6 +16,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from bridges.mavlink.links import LinkUrlError
+from bridges.mavlink.mission_files import MissionFileError
 from sitl.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
@@ -30,6 +32,7 @@ from sitl.cli.common import (
     scenario_overrides,
     write_json,
 )
+from sitl.cli.taps import TapError
 from sitl.scenario import ScenarioError
 from vehicle.airframe import AirframeError
 
@@ -73,7 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     install_stop_signals()
     try:
         return args.func(args)
-    except (ScenarioError, AirframeError) as exc:
+    except (ScenarioError, AirframeError, TapError, MissionFileError, LinkUrlError) as exc:
         print(f"sitl: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -13,6 +13,7 @@ from sitl.cli.common import (
     requirement_limits,
     scenario_overrides,
 )
+from sitl.cli.taps import add_telemetry_arguments, close_tlog, open_tlog, print_tap_lines, telemetry_taps
 from sitl.scenario import load_scenario
 
 
@@ -23,8 +24,10 @@ def register(sub: Any) -> None:
     endu.add_argument("--seed", type=int, help="override scenario.seed")
     endu.add_argument("--duration", type=float, help="cap on the simulated time [s]")
     endu.add_argument("--json", metavar="PATH", help="write the report as JSON")
+    endu.add_argument("--log", metavar="PATH", help="columnar log (.csv, or .parquet with pyarrow)")
     add_scenario_arguments(endu)
     add_requirement_arguments(endu)
+    add_telemetry_arguments(endu)
     add_report_argument(endu)
     endu.set_defaults(func=cmd_endurance)
 
@@ -35,10 +38,18 @@ def cmd_endurance(args: argparse.Namespace) -> int:
     from sitl.endurance import write_json as write_endurance_json
 
     scenario = load_scenario(args.scenario, scenario_overrides(args))
+    taps = telemetry_taps(args)
     report_log = ReportLog(getattr(args, "report", None), getattr(args, "log", None))
+    tlog = open_tlog(args)
     try:
-        result = run_endurance(scenario, log_path=report_log.path)
+        try:
+            result = run_endurance(scenario, log_path=report_log.path, taps=taps, tlog=tlog)
+        finally:
+            close_tlog(tlog)
         print(format_report(result))
+        if args.log:
+            print(f"log           {args.log}")
+        print_tap_lines(taps)
         if args.json:
             write_endurance_json(result, args.json)
         reqs = requirements(result, **requirement_limits(args))

@@ -1,8 +1,8 @@
 """``sitl fly FILE``: fly a mission file headless, as fast as possible, and print the flight summary.
 
-``--tlog PATH`` records every MAVLink frame in and out of the endpoint; without ``--mavlink`` the
-endpoint runs without links, so the tlog holds what the vehicle would have sent (heartbeats,
-streams, STATUSTEXT events).
+``--tlog PATH`` records the MAVLink telemetry: with ``--mavlink`` every frame in and out of the
+links (wall-clock stamps); without, what a ground station would have received (heartbeats,
+streams, STATUSTEXT events at their rates, stamped in sim time).
 """
 
 from __future__ import annotations
@@ -22,8 +22,10 @@ from sitl.cli.common import (
     report_requirements,
     requirement_limits,
     run_json,
+    scenario_overrides,
     write_json,
 )
+from sitl.cli.taps import add_telemetry_arguments, attach_mavlink, close_tlog, open_tlog, print_tap_lines
 
 FLY_DURATION_S = 1800.0
 
@@ -40,71 +42,79 @@ def register(sub: Any) -> None:
     fly.add_argument("--seed", type=int, help="override scenario.seed")
     fly.add_argument("--duration", type=float, help="time limit [s] (default 1800)")
     add_fly_arguments(fly)
-    fly.add_argument("--tlog", metavar="PATH", help="MAVLink telemetry log of every frame in and out")
     fly.add_argument("--log", metavar="PATH", help="columnar log (.csv, or .parquet with pyarrow)")
     fly.add_argument("--json", metavar="PATH", help="write the summary as JSON (flight time, landing SoC)")
     add_scenario_arguments(fly)
     add_requirement_arguments(fly)
+    add_telemetry_arguments(fly)
     add_report_argument(fly)
     fly.set_defaults(func=cmd_fly)
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
     """``sitl fly FILE``: the mission flown headless, as fast as possible, then the flight summary."""
-    from bridges.mavlink.backend import MavlinkAutopilotBackend, autopilot_for
     from bridges.mavlink.cli import mission_items, signing_key
-    from bridges.mavlink.mission_files import MissionFileError
     from bridges.mavlink.signing import SigningKeyError
-    from sitl.cli.run import close_tlog, served_scenario
-    from sitl.served import fly
-    from sitl.simulation import Simulation
+    from sitl.run_loop import ground_scenario
 
-    scenario = served_scenario(args, args.duration or FLY_DURATION_S)
+    overrides = scenario_overrides(args)
+    overrides.pop("duration", None)
+    scenario = ground_scenario(args.scenario, args.duration or FLY_DURATION_S, overrides)
+    items = mission_items(args.file, scenario)  # checked against the scenario's MIS_DIST_1WP
     try:
-        items = mission_items(args.file, scenario)  # checked against the scenario's MIS_DIST_1WP
         key = signing_key(args)
-    except (MissionFileError, SigningKeyError) as exc:
+    except SigningKeyError as exc:
         print(f"sitl: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if not items:
         print(f"sitl: {args.file}: the mission is empty", file=sys.stderr)
         return EXIT_BAD_INPUT
-    sim = Simulation(scenario)
-    ap = autopilot_for(sim)
-    urls = list(args.mavlink or [])
-    backend = MavlinkAutopilotBackend(
-        ap, urls=urls or [], mission_items=items, auto_start=True, serve=bool(urls) or bool(args.tlog)
-    )
-    backend.sim = sim
-    if key is not None:
-        backend.endpoint.set_signing_key(key)
-    tlog = None
-    if args.tlog:
-        from bridges.logs.tlog import TlogWriter
-
-        tlog = backend.endpoint.tlog = TlogWriter(args.tlog)
     report_log = ReportLog(getattr(args, "report", None), getattr(args, "log", None))
     try:
-        result = fly(scenario, backend, None, True, stop_when_done=True, log_path=report_log.path)
+        return _fly(args, scenario, items, key, report_log)
+    finally:
+        report_log.cleanup()
+
+
+def _fly(
+    args: argparse.Namespace, scenario: Any, items: list[Any], key: bytes | None, report_log: Any
+) -> int:
+    """Fly the mission on the run loop; print, write ``--json`` / ``--report``, judge the requirements."""
+    from sitl.cli.taps import telemetry_taps
+    from sitl.run_loop import Vehicle, run_vehicles
+
+    vehicle = Vehicle(scenario, flyer="embedded", script={}, mission_items=items, auto_start=True,
+                      log_path=report_log.path, taps=telemetry_taps(args))  # fmt: skip
+    urls = list(args.mavlink or [])
+    tlog = open_tlog(args)
+    try:
+        if urls or tlog is not None:
+            ep = attach_mavlink(vehicle, urls, 1, tlog, served=bool(urls))
+            if key is not None:
+                ep.set_signing_key(key)
+        interrupted, wall, lateness = run_vehicles([vehicle], scenario.duration_us, display=None,
+                                                   stop_when="flight")  # fmt: skip
+    except OSError as exc:  # the run loop stopped and closed everything it had started
+        print(f"sitl: MAVLink: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     finally:
         close_tlog(tlog)
-    events = [[t * 1e-6, sev, text] for t, sev, text in backend.events]
+    result = vehicle.result(interrupted, wall, lateness)
+    events = [[t * 1e-6, sev, text] for t, sev, text in vehicle.embedded.events]
     doc = run_json(scenario, result, mission=str(args.file), events=events)
     if getattr(args, "json", None):
         write_json(args.json, doc)
     if getattr(args, "log", None) is None:
         result.log_path = None  # the report's temporary log is no output of the run
     print(format_summary(scenario, result))
-    for t_us, _sev, text in backend.events:
+    print_tap_lines(vehicle.taps)
+    for t_us, _sev, text in vehicle.embedded.events:
         print(f"event         {t_us * 1e-6:8.2f} s  {text}")
     from sitl.requirements import annotate_unmet, standard_requirements
 
     reqs = standard_requirements(result.summary, **requirement_limits(args))
     reqs = annotate_unmet(reqs, str(result.summary.get("flight_end", "")))
-    try:
-        write_run_report(args.report, doc, report_log.path, command_line(args), reqs, events)
-    finally:
-        report_log.cleanup()
+    write_run_report(getattr(args, "report", None), doc, report_log.path, command_line(args), reqs, events)
     if result.interrupted:
         return EXIT_INTERRUPTED
     return report_requirements(args, "fly", scenario, reqs, result.wall_s)
