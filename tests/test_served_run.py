@@ -66,7 +66,7 @@ def test_bare_run_serves_the_vehicle_on_the_ground_until_stopped(tmp_path):
     out = tmp_path / "summary.json"
     proc = _sitl("run", "--speedup", "40", "--quiet", "--json", str(out), "--mavlink", f"udpout://127.0.0.1:{port}")
     try:
-        late = _wait_sim_time(conn, 120.0, 90.0, proc)
+        late = _wait_sim_time(conn, 120.0, 300.0, proc)  # (a cold compile cache: minutes)
         assert late is not None, "no telemetry stamped after 120 s of sim time"
         assert proc.poll() is None  # still running: it waits for its client, no 30 s end
         hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
