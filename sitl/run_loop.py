@@ -239,6 +239,10 @@ class Vehicle:
             sched.every(INPUT_RATE_HZ, open_loop, "open-loop input")
         else:
             sched.every(backend.rate_hz, backend_task(backend, sim), "backend")
+        if self.monitor is not None:
+            # before the bridges: what a ground station is told (landed), the monitor has seen first,
+            # so a client that stops the run on it (Ctrl-C right after) finds it in the summary
+            sched.every(MONITOR_RATE_HZ, self.monitor, "flight monitor")
         for bridge in self.bridges:
             sched.every(bridge.rate_hz, bridge, bridge.name)
         if scenario.wind.gust_std_m_s > 0.0:  # a steady wind is set once (Simulation), no task to redo it
@@ -252,8 +256,6 @@ class Vehicle:
         for tap in self.taps:
             tap.start(sim, self.flight_state)
             sched.every(tap.rate_hz, tap, tap.name)
-        if self.monitor is not None:
-            sched.every(MONITOR_RATE_HZ, self.monitor, "flight monitor")
 
     # --- life cycle
     def start(self) -> None:
