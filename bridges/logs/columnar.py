@@ -312,7 +312,8 @@ class _Sampler:
         if self._fs is not None:
             # armed, the mode's placeholder (the text goes in when formatting), the set-point
             block = np.hstack((block, self._fs[:n, :1], np.full((n, 1), np.nan), self._fs[:n, 1:]))
-            texts, self._modes = self._modes, []
+            # [:n]: a Ctrl-C between a row's mode and its count leaves one mode too many
+            texts, self._modes = self._modes[:n], []
         self.log.write_block(block, texts)
 
 
