@@ -13,13 +13,13 @@ import os
 from mavlink_util import command_long, free_udp_port, wait_for
 
 os.environ.setdefault("MAVLINK20", "1")
-from bridges.mavlink.backend import ServedVehicle  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from bridges.mavlink import codec  # noqa: E402
 from sitl.autopilot.failure_detector import FailureDetector  # noqa: E402
 from sitl.autopilot.params import ParameterStore  # noqa: E402
 from sitl.autopilot.state import FlightState  # noqa: E402
+from sitl.run_loop import ServedVehicle  # noqa: E402
 
 
 def _set_int(conn, name: str, value: int) -> None:

@@ -16,7 +16,7 @@ import pytest
 
 mavsdk = pytest.importorskip("mavsdk_grpc")
 
-from bridges.mavlink.backend import ServedVehicle  # noqa: E402
+from sitl.run_loop import ServedVehicle  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "missions"
 HOME = (47.397742, 8.545594)

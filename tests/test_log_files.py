@@ -12,7 +12,7 @@ import pytest
 
 mavsdk = pytest.importorskip("mavsdk_grpc")
 
-from bridges.mavlink.backend import ServedVehicle  # noqa: E402
+from sitl.run_loop import ServedVehicle  # noqa: E402
 
 
 def _free(kind: int = socket.SOCK_DGRAM) -> int:
