@@ -282,7 +282,7 @@ def test_served_vehicle_streams_the_ekf_estimate_to_pymavlink():
     from pymavlink import mavutil
 
     from bridges.mavlink import codec
-    from bridges.mavlink.backend import ServedVehicle, ground_scenario
+    from sitl.run_loop import ServedVehicle, ground_scenario
 
     port = free_udp_port()
     scenario = ground_scenario(overrides={"autopilot.estimator": "ekf"})
