@@ -4,12 +4,16 @@ numba caches compiled functions on disk (``cache=True``); by default next to the
 ``__pycache__`` folders of the source tree (or of site-packages). :func:`default_cache_dir` is a
 per-user cache folder instead; the jit switch (``common/jit.py``) sets ``NUMBA_CACHE_DIR`` to it
 before numba is imported, unless the user set ``NUMBA_CACHE_DIR`` already (numba's own mechanism).
-Imports nothing of the project (``common/``).
+The folder is keyed on the project's sources (:func:`source_key`): numba checks only the
+modification time of the compiled function's own file, not of the modules it inlined (the kernel
+inlines powertrain, the embedded autopilot the kernel), so an edit anywhere must mean a fresh cache,
+never a silently stale kernel. Imports nothing of the project (``common/``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import sys
 import threading
@@ -19,21 +23,45 @@ from pathlib import Path
 NOTICE_AFTER_S = 1.0  # [s] a warm cache loads faster than this: no notice then
 
 
-def default_cache_dir() -> Path:
-    """The platform's user cache folder for quadsitl's compiled kernels."""
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+KEYED_PACKAGES = ("common", "vehicle", "powertrain", "sitl")  # the jitted code and all it inlines
+KEY_MARK = "QUADSITL_NUMBA_KEYED_DIR"  # NUMBA_CACHE_DIR set by us (not the user): a child recomputes
+
+
+def source_key(root: Path = PROJECT_ROOT, packages: tuple[str, ...] = KEYED_PACKAGES) -> str:
+    """12 hex digits of the sha256 of the sorted relative paths and contents of the ``.py`` files
+    of ``packages`` under ``root`` (~10 ms for the project's ~100 files)."""
+    h = hashlib.sha256()
+    for pkg in packages:
+        for path in sorted((root / pkg).rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode() + b"\0")
+            h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()[:12]
+
+
+def default_cache_dir(key: str | None = None) -> Path:
+    """The platform's user cache folder for quadsitl's compiled kernels of these sources
+    (``<user cache>/quadsitl/numba/<source key>``)."""
     if sys.platform == "win32":
         base = Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
     elif sys.platform == "darwin":
         base = Path.home() / "Library" / "Caches"
     else:
         base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "quadsitl" / "numba"
+    return base / "quadsitl" / "numba" / (key or source_key())
 
 
-def set_default_numba_cache_dir() -> None:
-    """``NUMBA_CACHE_DIR`` = :func:`default_cache_dir` unless set; call before ``import numba``."""
-    if not os.environ.get("NUMBA_CACHE_DIR"):
-        os.environ["NUMBA_CACHE_DIR"] = str(default_cache_dir())
+def set_default_numba_cache_dir() -> str | None:
+    """``NUMBA_CACHE_DIR`` = :func:`default_cache_dir` unless the user set it; call before
+    ``import numba``. Returns the folder set, or None when the user's own is kept. A value this
+    function set in a parent process (marked by :data:`KEY_MARK`) is recomputed: the child may
+    run other sources."""
+    given = os.environ.get("NUMBA_CACHE_DIR")
+    if given and given != os.environ.get(KEY_MARK):
+        return None
+    path = str(default_cache_dir())
+    os.environ["NUMBA_CACHE_DIR"] = os.environ[KEY_MARK] = path
+    return path
 
 
 @contextlib.contextmanager

@@ -1,7 +1,8 @@
 """The one switch between compiled and plain-Python execution of the models.
 
 Every model function is written once as plain Python over floats and numpy arrays and decorated
-with :func:`njit`. With numba installed it is compiled (cached on disk); with ``SITL_NO_JIT=1`` in
+with :func:`njit`. With numba installed it is compiled (cached on disk, in a per-user folder keyed
+on the project's sources: ``common/compile_cache.py``); with ``SITL_NO_JIT=1`` in
 the environment, or without numba, the very same function runs as ordinary Python (slow, but
 handy for debugging and coverage). The physics (``vehicle``, ``powertrain``), the message builders
 and the autopilot's controllers all use this switch, so one environment variable turns all of
@@ -18,10 +19,13 @@ from common.compile_cache import set_default_numba_cache_dir
 
 F = TypeVar("F", bound=Callable)
 
-set_default_numba_cache_dir()  # before numba loads: the compile cache never goes into the source tree
+_CACHE_DIR = set_default_numba_cache_dir()  # before numba loads: never into the source tree
 
 try:  # numba is a declared dependency; the fallback keeps the code importable without it
     import numba as _numba
+
+    if _CACHE_DIR is not None and _numba.config.CACHE_DIR != _CACHE_DIR:  # numba was imported before us
+        _numba.core.config.reload_config()
 except ImportError:  # pragma: no cover - exercised only on machines without numba
     _numba = None
 
