@@ -30,12 +30,19 @@ KEY_MARK = "QUADSITL_NUMBA_KEYED_DIR"  # NUMBA_CACHE_DIR set by us (not the user
 
 def source_key(root: Path = PROJECT_ROOT, packages: tuple[str, ...] = KEYED_PACKAGES) -> str:
     """12 hex digits of the sha256 of the sorted relative paths and contents of the ``.py`` files
-    of ``packages`` under ``root`` (~10 ms for the project's ~100 files)."""
-    h = hashlib.sha256()
+    of ``packages`` under ``root`` (a few ms for the project's ~100 files; os.walk, not the slower
+    Path.rglob)."""
+    base = str(root)
+    files: list[str] = []
     for pkg in packages:
-        for path in sorted((root / pkg).rglob("*.py")):
-            h.update(path.relative_to(root).as_posix().encode() + b"\0")
-            h.update(path.read_bytes() + b"\0")
+        for folder, subdirs, names in os.walk(os.path.join(base, pkg)):
+            subdirs[:] = [d for d in subdirs if d != "__pycache__"]
+            files += [os.path.join(folder, n) for n in names if n.endswith(".py")]
+    h = hashlib.sha256()
+    for path in sorted(files):
+        h.update(os.path.relpath(path, base).replace(os.sep, "/").encode() + b"\0")
+        with open(path, "rb") as f:
+            h.update(f.read() + b"\0")
     return h.hexdigest()[:12]
 
 
