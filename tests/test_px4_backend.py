@@ -502,3 +502,31 @@ def test_cli_paces_at_real_time_by_default_and_prints_the_px4_speed_factor(speed
         assert "lockstep at 1x real time" in err and "PX4_SIM_SPEED_FACTOR" not in err
     else:
         assert f"PX4_SIM_SPEED_FACTOR={speed:g} bin/px4 -i {inst}" in err
+
+
+def test_cli_vehicles_n_serves_one_px4_per_instance():
+    """`sitl run --autopilot px4 --vehicles 2 --instance K`: TCP servers 4560+K and 4560+K+1, one
+    lockstep vehicle each, each with the start line for its `bin/px4 -i`."""
+    import subprocess
+    import sys
+
+    inst = 40 + random.randrange(150)
+    cmd = [sys.executable, "-m", "sitl", "run", "--autopilot", "px4", "--vehicles", "2"]
+    cmd += ["--instance", str(inst)]
+    cmd += ["--duration", "0.5", "--no-px4-battery", "--quiet", "--speed-factor", "5"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        stand_ins = [Px4StandIn("127.0.0.1", 4560 + inst + i, controls=armed([0.2] * 4)) for i in range(2)]
+        for si in stand_ins:
+            si.start()  # each retries until its simulator listens
+        for si in stand_ins:
+            si.join(60)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    for i, si in enumerate(stand_ins):
+        assert f"waiting for PX4 on tcp://127.0.0.1:{4560 + inst + i}" in err
+        assert f"bin/px4 -i {inst + i}" in err
+        assert len(si.log.sensors) == 125 and si.log.sensors[-1].time_usec == 500_000
+        assert si.log.answers == 125
