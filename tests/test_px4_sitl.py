@@ -199,8 +199,10 @@ def test_px4_flies_a_mavsdk_mission_with_rtl_on_this_physics():
     assert 9.0 < min(volts) and max(volts) < 12.8, (min(volts), max(volts))
     # PX4's own stream says 25 degC (it read our field as degC: no more -121 degC); MAVSDK also gets
     # our BATTERY_STATUS forwarded by PX4's payload link, whose field then reads 0.25 degC
+    # (the pack warms in flight: the thermal model)
     temps = {round(b.temperature_degc, 2) for b in batteries if math.isfinite(b.temperature_degc)}
-    assert 25.0 in temps and temps <= {25.0, 0.25}, temps
+    assert all(20.0 <= t <= 60.0 or 0.2 <= t <= 0.6 for t in temps), temps
+    assert any(20.0 <= t <= 60.0 for t in temps), temps  # PX4's own: degC, not -121 degC
     assert max(out["closest_m"]) < 2.0, out["closest_m"]
     assert out["landed_from_home_m"] < 3.0
     assert "parameters for the MAVLink battery are in place" in sim_err
