@@ -65,6 +65,7 @@ from sitl.messages import (
 from sitl.scenario import ScenarioError
 from sitl.simulation import throttle_command
 from vehicle.airframe import Airframe
+from vehicle.fuel_gauge import LOAD_MARGIN
 from vehicle.kernel import step_many
 from vehicle.layout import A_THROTTLE, MOTOR_MODELS, N_ROTORS, P_ESC_VREF, P_MOTOR_MODEL, R_KQ, R_KT1, R_KT2
 from vehicle.model import hover_point
@@ -162,12 +163,23 @@ def config_from_airframe(
     if battery_model != "ideal" and sel.sum() >= 2:
         slope, icpt = np.polyfit(soc_tab[sel], v_tab[sel], 1)
         v_empty, v_full = float(icpt), float(icpt + slope)
+    # BAT_R_INTERNAL compensates the ohmic drop (R0): the RC branches' share of R_dc under-reads once
+    # the pack is warm (R0 follows Arrhenius), and over-compensating reads the loaded pack as fuller
+    # than it is (a full 0.5 kg hover cut off at 9 % true SoC while the estimate said 24 %).
     if battery_model == "thevenin":
-        r_cell = (bat.r0_ohm + bat.r1_ohm + bat.r2_ohm) / bat.cells_series
+        r_cell = bat.r0_ohm / bat.cells_series
     elif battery_model == "shepherd":
         r_cell = bat.shepherd_resistance_ohm / bat.cells_series
     else:
         r_cell = 0.0
+    # BAT_V_EMPTY is the empty voltage under load (PX4): 0 % where the loaded pack reaches the
+    # protection cut-off at hover. In compensated terms that is v_min + R I at the hover current at
+    # the cut-off voltage (constant power), with the fuel gauge's LOAD_MARGIN for the climb and the
+    # return; never below the OCV line's own zero.
+    if v_empty is not None and r_cell > 0.0:
+        hp = hover_point(p, rot, float(bat.cells_series * bat.cell_min_voltage_v))
+        i_cut = LOAD_MARGIN * hp.electrical_power_w / (bat.cells_series * bat.cell_min_voltage_v)
+        v_empty = max(v_empty, bat.cell_min_voltage_v + r_cell * i_cut)
     return AutopilotConfig(
         rotor_positions_frd_m=tuple(tuple(float(v) for v in r.position_frd_m) for r in airframe.rotors),
         rotor_spin=tuple(int(r.spin) for r in airframe.rotors),

@@ -202,7 +202,7 @@ def test_offboard_setpoint_loss_falls_back_to_hold():
 
 def test_battery_low_returns_then_critical_lands():
     """Low -> RETURN and critical -> LAND at the moments the thresholds are crossed."""
-    f = Flight(initial_soc=0.18, params={"BAT_LOW_THR": 0.15, "BAT_CRIT_THR": 0.13, "RTL_RETURN_ALT": 30.0})
+    f = Flight(initial_soc=0.26, params={"BAT_LOW_THR": 0.15, "BAT_CRIT_THR": 0.13, "RTL_RETURN_ALT": 30.0})
     f.ap.params.set("MPC_XY_CRUISE", 3.0)
     f.takeoff(5.0)
     f.ap.reposition_ned(40.0, 0.0, -5.0)

@@ -22,7 +22,8 @@ def test_endurance_is_reproducible_and_reports_the_failsafe_landing():
         a.flight_time_s == a.touchdown_time_s - a.takeoff_time_s
         or abs(a.flight_time_s - (a.touchdown_time_s - a.takeoff_time_s)) < 1e-6
     )
-    assert 0.10 < a.soc_at_touchdown < 0.16
+    # low = 15 % of the charge left before the cut-off at hover (BAT_V_EMPTY under load, ~6 % true)
+    assert 0.12 < a.soc_at_touchdown < 0.22
     assert a.altitude_lost_time_s is None
     assert a.energy_battery_j > a.energy_motors_j > 0.0
     assert 8.0 < a.min_voltage_v < 12.6
@@ -35,7 +36,7 @@ def test_endurance_cli_json_and_requirements(tmp_path, capsys):
     path.write_text(
         '[scenario]\nname = "short"\nairframe = "iris"\nfidelity = 4\nduration_s = 600.0\n'
         '[initial]\nposition_ned_m = [0.0, 0.0, 0.0]\n[input]\nmode = "none"\narmed = false\n'
-        "[powertrain]\ninitial_soc = 0.19\n[autopilot]\ntakeoff_s = 1.0\ntakeoff_alt_m = 5.0\n"
+        "[powertrain]\ninitial_soc = 0.25\n[autopilot]\ntakeoff_s = 1.0\ntakeoff_alt_m = 5.0\n"
     )
     out = tmp_path / "e.json"
     rc = main(["endurance", str(path), "--json", str(out), "--require-flight-time", "10"])
