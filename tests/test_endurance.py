@@ -8,7 +8,7 @@ from sitl.cli import main
 from sitl.endurance import check_requirements, run_endurance
 from sitl.scenario import load_scenario
 
-SHORT = {"powertrain.initial_soc": 0.19}  # ~60 s of hover down to the low threshold
+SHORT = {"powertrain.initial_soc": 0.25}  # ~60 s of hover down to the low threshold
 
 
 def test_endurance_is_reproducible_and_reports_the_failsafe_landing():
@@ -23,7 +23,7 @@ def test_endurance_is_reproducible_and_reports_the_failsafe_landing():
         or abs(a.flight_time_s - (a.touchdown_time_s - a.takeoff_time_s)) < 1e-6
     )
     # low = 15 % of the charge left before the cut-off at hover (BAT_V_EMPTY under load, ~6 % true)
-    assert 0.12 < a.soc_at_touchdown < 0.22
+    assert 0.16 < a.soc_at_touchdown < 0.24
     assert a.altitude_lost_time_s is None
     assert a.energy_battery_j > a.energy_motors_j > 0.0
     assert 8.0 < a.min_voltage_v < 12.6

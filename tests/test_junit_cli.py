@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 XSD = ROOT / "tests" / "data" / "junit-10.xsd"
 MISSION = ROOT / "examples" / "square.waypoints"
 CASES = ["flight_time", "landing_soc", "min_voltage", "no_crash"]
-SHORT = ["--set", "powertrain.initial_soc=0.19"]  # ~60 s of hover down to the low threshold
+SHORT = ["--set", "powertrain.initial_soc=0.25"]  # ~60 s of hover down to the low threshold
 
 
 @pytest.fixture(scope="module")
