@@ -23,6 +23,7 @@ class Listener:
     """
 
     def __init__(self, channel: str) -> None:
+        self.channel = channel
         self.node = dronecan.node.Node(PythonCAN(channel, bustype="virtual", bitrate=1_000_000), node_id=None)
         self.got: dict[str, list] = {"bat": [], "esc": [], "status": []}
         eq = dronecan.uavcan.equipment
@@ -47,6 +48,12 @@ class Listener:
         while len(self.got["esc"]) < expect_esc and time.monotonic() < t_end and self._thread.is_alive():
             time.sleep(0.05)
         self._stop.set()
+        # dronecan's driver passes spin's timeout to python-can in ms (0.02 s -> 20 s): the receive
+        # thread blocks until a frame arrives, so send it one (an id no handler wants)
+        import can
+
+        with can.Bus(interface="virtual", channel=self.channel) as waker:
+            waker.send(can.Message(arbitration_id=0x1, data=b"", is_extended_id=True))
         self._thread.join()
         self.node.close()
         if self._error is not None:
