@@ -10,6 +10,7 @@ the logs are written so that it loses at most their last seconds.
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 from collections.abc import Iterator
@@ -19,6 +20,7 @@ from contextlib import contextmanager
 class _State:
     stopping = False  # a stop signal has been taken
     flushing = 0  # final_flush blocks running (any thread)
+    told = False  # the 'signal ignored' line has been written
     lock = threading.Lock()
 
 
@@ -42,8 +44,15 @@ def final_flush() -> Iterator[None]:
 def on_stop_signal(signum: int, _frame: object) -> None:
     """The SIGINT/SIGTERM handler: stop once (KeyboardInterrupt); never interrupt a final flush."""
     if _State.stopping or _State.flushing:
-        print(f"sitl: signal {signum} ignored: writing the logs (SIGKILL loses their last seconds)",
-              file=sys.stderr)  # fmt: skip
+        if not _State.told:  # once: a burst of signals must not flood stderr (or block on a full pipe)
+            _State.told = True
+            # os.write, not print: a handler that prints while the main thread is printing raises
+            # "reentrant call" inside the very flush it is meant to protect
+            msg = f"sitl: signal {signum} ignored: writing the logs (SIGKILL loses their last seconds)\n"
+            try:
+                os.write(sys.stderr.fileno(), msg.encode())
+            except (OSError, ValueError):
+                pass
         return
     _State.stopping = True
     raise KeyboardInterrupt
@@ -52,3 +61,4 @@ def on_stop_signal(signum: int, _frame: object) -> None:
 def reset() -> None:
     """Forget a taken stop signal (tests; a program that runs again after an interrupt)."""
     _State.stopping = False
+    _State.told = False

@@ -131,3 +131,32 @@ def test_second_signal_during_final_flush_is_ignored():
         assert shutdown.stopping()
     finally:
         shutdown.reset()
+
+
+@pytest.mark.timeout(300)
+def test_a_burst_of_stop_signals_until_exit_still_ends_with_130_and_whole_logs(tmp_path):
+    """Signals every 3 ms from the first until the process is gone: the later ones hit the log
+    close, the JSON write and Python's finalization (which restores the default handlers: a
+    signal there killed the process with -15). Exactly one 'ignored' line, not one per signal."""
+    pq_path, js = tmp_path / "f.parquet", tmp_path / "f.json"
+    p = _start(tmp_path, "--log", str(pq_path), "--json", str(js))
+    try:
+        _wait_for_rows(pq_path, _journal_rows, 300)
+        while p.poll() is None:
+            try:
+                p.send_signal(signal.SIGTERM)
+            except ProcessLookupError:
+                break
+            time.sleep(0.003)
+        _out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err.decode()
+    assert err.decode().count("ignored") <= 1
+    import json
+
+    doc = json.loads(js.read_text())
+    log = read_log(pq_path)
+    assert doc["interrupted"] is True
+    assert float(log["time_s"][-1]) == pytest.approx(doc["sim_time_s"], abs=0.02)

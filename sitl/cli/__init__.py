@@ -24,6 +24,7 @@ from sitl.cli.common import (
     add_requirement_arguments,
     add_scenario_arguments,
     format_summary,
+    ignore_stop_signals_after_a_stop,
     install_stop_signals,
     parse_set,
     report_requirements,
@@ -81,3 +82,5 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
+    finally:
+        ignore_stop_signals_after_a_stop()

@@ -212,3 +212,19 @@ def install_stop_signals() -> None:
     signal.signal(signal.SIGINT, on_stop_signal)
     signal.signal(signal.SIGTERM, on_stop_signal)
 
+
+def ignore_stop_signals_after_a_stop() -> None:
+    """Once a stop signal has ended the run (its logs are written), ignore further SIGINT/SIGTERM.
+
+    Python's finalization puts the default handlers back, so a second signal arriving after
+    ``main`` returned but before the process is gone killed it (exit -15 instead of 130) although
+    nothing was left to flush. Only after a stop: a normal end stays interruptible.
+    """
+    import threading
+
+    from common.shutdown import stopping
+
+    if stopping() and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
