@@ -98,12 +98,14 @@ def test_served_hold_takes_off_holds_and_serves_mavlink(tmp_path, capsys):
 
 def test_headless_autopilot_run_ends_when_the_flight_is_over(tmp_path):
     """`sitl run endurance --no-serve`: the run ends once the vehicle has flown, landed and disarmed
-    (the battery failsafe lands it near 980 s), not at the scenario's 3600 s cap."""
+    (the battery failsafe lands it near 885 s, before the pack's cut-off), not at the scenario's 3600 s
+    cap."""
     import json
 
     out = tmp_path / "summary.json"
     assert main(["run", "endurance", "--no-serve", "--quiet", "--json", str(out)]) == 0
     s = json.loads(out.read_text())
-    assert 900.0 < s["sim_time_s"] < 1100.0
+    assert 800.0 < s["sim_time_s"] < 1000.0
+    assert not s["battery_cut_off"]  # the failsafe landed it, the pack did not quit in the air
     assert s["final_altitude_m"] < 0.1 and s["max_altitude_m"] > 4.5
     assert s["touchdowns"] >= 1 and s["impact_speed_m_s"] < 2.0
