@@ -26,8 +26,28 @@ try:  # numba is a declared dependency; the fallback keeps the code importable w
 
     if _CACHE_DIR is not None and _numba.config.CACHE_DIR != _CACHE_DIR:  # numba was imported before us
         _numba.core.config.reload_config()
+    from numba.core import types as _types
+    from numba.core.registry import CPUDispatcher as _CPUDispatcher
 except ImportError:  # pragma: no cover - exercised only on machines without numba
     _numba = None
+    _CPUDispatcher = object
+
+_OPTIONS = {"nopython": True, "boundscheck": None, "fastmath": False, "error_model": "numpy"}
+
+
+class _Dispatcher(_CPUDispatcher):  # type: ignore[misc, valid-type]
+    """numba's CPU dispatcher, but a call from another kernel is typed on the arguments' plain types.
+
+    numba types a module constant or a ``True``/``False`` passed to a kernel as a literal
+    (``Literal[int](3)``) and compiles one copy of the callee per distinct value: ``_fuse(..., ch)``
+    of the EKF was compiled 5 times (once per innovation channel), ``pid_step`` once per integrator
+    slot. Each copy costs a full typing and lowering on an empty cache (the EKF's copies were 60 % of
+    its compile time). A call from Python is typed on plain types already (numba's own rule)."""
+
+    def get_call_template(self, args: tuple, kws: dict) -> tuple:
+        args = tuple(_types.unliteral(a) for a in args)
+        kws = {k: _types.unliteral(v) for k, v in kws.items()}
+        return super().get_call_template(args, kws)
 
 JIT_ENABLED = _numba is not None and os.environ.get("SITL_NO_JIT", "") not in ("1", "true", "yes")
 
@@ -45,9 +65,14 @@ def njit(fn: F | None = None, *, signature: str | None = None) -> F | Callable[[
     def compile_(f: F) -> F:
         if not JIT_ENABLED:
             return f
-        options = {"cache": True, "fastmath": False, "error_model": "numpy"}
-        if signature is None:
-            return _numba.njit(**options)(f)
-        return _numba.njit(signature, **options)(f)
+        disp = _Dispatcher(py_func=f, locals={}, targetoptions=dict(_OPTIONS))
+        disp.enable_caching()
+        if signature is not None:  # what numba.njit(signature) does
+            from numba.core import typeinfer
+
+            with typeinfer.register_dispatcher(disp):
+                disp.compile(signature)
+            disp.disable_compile()
+        return disp  # type: ignore[return-value]
 
     return compile_ if fn is None else compile_(fn)

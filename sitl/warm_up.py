@@ -11,11 +11,14 @@ seconds to compile. :func:`warm_up` cuts the wait before the first heartbeat thr
   plain ticks; they switch over once it is ready (:data:`sitl.embedded.COMPILED_TICKS_READY`). The
   two paths fly the same flight bit for bit (``tests/test_hot_path.py``): the switch changes only the
   speed.
-- **The EKF in parallel.** On a cold cache a helper process compiles the EKF's kernels
-  (:func:`compile_ekf_kernels`, an ``EkfEstimator`` fed a still vehicle's HIL_SENSOR / HIL_GPS
-  records) into the same cache while this process compiles the rest; this process loads it from the
-  cache. It can only help with a free core (the EKF is about a third of the compile work); on the
-  busy 2-core development box ``bench/first_ready.py`` measured no gain from the whole scheme.
+- **Two processes, each compiling half.** On a cold cache a helper process compiles the autopilot's
+  kernels (:func:`compile_autopilot_kernels`: the estimator and both controllers, an ``Autopilot``
+  of a stand-in x-quad fed a still vehicle's records) into the same cache, started by the command as
+  soon as it knows it will serve (:func:`start_helper`, before it builds its vehicles), while this
+  process builds its vehicles and compiles the vehicle's kernels (:func:`compile_vehicle_kernels`:
+  physics, powertrain, sensors, message builders). The scratch flight then loads the helper's half
+  from the cache. numba compiles one function at a time per process (a global lock), so a second
+  process is the only way to use a second core.
 - **"compiling" said once**, by :func:`common.compile_cache.compiling_notice` around the foreground
   part.
 
@@ -39,59 +42,114 @@ from sitl.autopilot.estimator import DEFAULT_ESTIMATOR
 from sitl.embedded import COMPILED_TICKS_READY
 
 WARM_SIM_US = 200_000  # [µs] of flight of a scratch vehicle: takeoff, every tick kind once
-EKF_WORKER_TIMEOUT_S = 300.0  # [s] after which the helper is abandoned (this process compiles instead)
+HELPER_TIMEOUT_S = 300.0  # [s] after which the helper is abandoned (this process compiles instead)
 
 _warm: set[str] = set()  # the estimators whose plain path is ready in this process
 _lock = threading.Lock()
 _background: threading.Thread | None = None
 _worker: subprocess.Popen[bytes] | None = None
+_helper_lock = threading.Lock()
+_helper_started = False
 
 
-def compile_ekf_kernels() -> None:
-    """Compile (or load) the EKF's kernels: an ``EkfEstimator`` fed 1.2 s of a still, level vehicle
-    at home (HIL_SENSOR at 250 Hz, a 3D HIL_GPS fix at 10 Hz) through its public API, so the kernels
-    get the argument types the autopilot gives them. The helper process's job (also callable here)."""
+# a generic x-quad: what the helper's autopilot needs to exist (the kernels' argument types do not
+# depend on the numbers)
+_STAND_IN_ROTORS = ((0.12, 0.12, 0.0), (-0.12, -0.12, 0.0), (0.12, -0.12, 0.0), (-0.12, 0.12, 0.0))
+
+
+def compile_autopilot_kernels(estimators: Iterable[str] = (DEFAULT_ESTIMATOR,)) -> None:
+    """Compile (or load) the autopilot's kernels, its estimator and its controllers, without a
+    simulation: for each estimator an :class:`~sitl.autopilot.autopilot.Autopilot` of a stand-in
+    x-quad fed 1.2 s of a still, level vehicle's records through ``Autopilot.update`` (the call the
+    plain ticks make, so the kernels get the argument types a served vehicle gives them), then its
+    50 Hz position control once (``position_control_state``). The helper process's job."""
     import numpy as np
 
-    from sitl.autopilot.estimator import EkfEstimator
-    from sitl.messages import HilGps, HilSensor
+    from sitl.autopilot import control
+    from sitl.autopilot.autopilot import Autopilot
+    from sitl.autopilot.config import AutopilotConfig
+    from sitl.messages import BatteryStatus, HilGps, HilSensor, HilStateQuaternion
 
-    est = EkfEstimator()
-    est.set_earth_field(np.array([0.21, 0.01, 0.43]))  # [gauss] NED, about Zurich's field
-    for k in range(300):
-        t_us = 4_000 * (k + 1)
-        hs = HilSensor(t_us, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.21, 0.01, 0.43, 1013.25, 0.0, 0.0, 15.0,
-                       0x1FFF)  # fmt: skip
-        gps = None
-        if k % 25 == 24:
-            gps = HilGps(t_us, 3, 473_977_420, 85_455_940, 488_000, 80, 120, 0, 0, 0, 0, 65535, 12)
-        est.update(t_us, hs, gps, None)
-        est.estimate()
+    config = AutopilotConfig(rotor_positions_frd_m=_STAND_IN_ROTORS, rotor_spin=(1, 1, -1, -1),
+                             moment_ratio_m=0.016, mass_kg=1.0, inertia_frd_kg_m2=(0.01, 0.01, 0.02),
+                             max_thrust_per_motor_n=8.0, hover_thrust=0.4)  # fmt: skip
+    for name in sorted(set(estimators)):
+        ap = Autopilot(config, estimator=name)
+        if hasattr(ap.estimator, "set_earth_field"):
+            ap.estimator.set_earth_field(np.array([0.21, 0.01, 0.43]))  # [gauss] NED, about Zurich's
+        for k in range(300):
+            t_us = 4_000 * (k + 1)
+            hs = HilSensor(t_us, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.21, 0.01, 0.43, 1013.25, 0.0, 0.0, 15.0,
+                           0x1FFF)  # fmt: skip
+            hsq = HilStateQuaternion(t_us, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 473_977_420, 85_455_940,
+                                     488_000, 0, 0, 0, 0, 0, 0, 0, -1000)  # fmt: skip
+            gps = bat = None
+            if k % 25 == 24:
+                gps = HilGps(t_us, 3, 473_977_420, 85_455_940, 488_000, 80, 120, 0, 0, 0, 0, 65535, 12)
+            if k % 250 == 0:
+                bat = BatteryStatus(0, 0, 1, 2_000, [4_000] * 3 + [65535] * 7, 100, 0, 0, 95)
+            ap.update(t_us, hs, gps, hsq, bat)
+        pos, vel = ap.estimator.position_velocity()
+        control.position_control(pos, vel, *ap.position_control_state())
 
 
-def ekf_kernels_cached() -> bool:
-    """Whether the compile cache holds the EKF's sensor step already (then no helper is worth its
-    start-up). Looks for numba's index file of ``ekf_sensor_step`` under ``NUMBA_CACHE_DIR``."""
+def compile_vehicle_kernels() -> None:
+    """Compile (or load) the vehicle's kernels: a scratch simulation on the ground at home, its
+    motors at 30 % for 0.2 s of physics, its sensors sampled every 4 ms and their MAVLink records
+    built (``Simulation.step``, ``sample_sensors``, as the plain ticks call them). This process's
+    part while the helper compiles the autopilot's."""
+    import numpy as np
+
+    from sitl.embedded import config_from_airframe, hsq_from_sample_vector
+    from sitl.messages import HSQ_SIZE, build_messages
+    from sitl.scenario import load_scenario
+    from sitl.simulation import Simulation
+
+    scenario = load_scenario("hover", {"initial.position_ned_m": [0.0, 0.0, 0.0], "initial.on_ground": True})
+    sim = Simulation(scenario)
+    config_from_airframe(sim.airframe, sim.p, sim.rot, sim.choice.battery)  # its hover point solve
+    hsq = np.zeros(HSQ_SIZE)
+    steps = 4_000 // sim.physics_dt_us
+    sim.set_actuators([0.3] * len(sim.airframe.rotors), True)
+    for _ in range(50):
+        sample = sim.sample_sensors()
+        build_messages(sample)
+        hsq_from_sample_vector(sample.time_us, sim.sensors.values, hsq)
+        sim.step(steps)
+
+
+def autopilot_kernels_cached(estimators: Iterable[str]) -> bool:
+    """Whether the compile cache holds the autopilot's kernels already (then no helper is worth its
+    start-up). Looks for numba's index files of ``control_step`` (and ``ekf_sensor_step`` for the
+    EKF) under ``NUMBA_CACHE_DIR``."""
     cache = os.environ.get("NUMBA_CACHE_DIR")
     if not cache:
         return True  # numba's own default location: not looked into (no helper)
-    pattern = os.path.join(glob.escape(cache), "**", "ekf.ekf_sensor_step-*.nbi")
-    return bool(glob.glob(pattern, recursive=True))
+    names = ["control.control_step"] + (["ekf.ekf_sensor_step"] if "ekf" in estimators else [])
+    return all(glob.glob(os.path.join(glob.escape(cache), "**", f"{n}-*.nbi"), recursive=True) for n in names)
 
 
-def _start_ekf_worker() -> subprocess.Popen[bytes] | None:
-    """The helper process compiling the EKF into the cache (None: compiled, not worth it, or no jit)."""
-    if not JIT_ENABLED or (os.cpu_count() or 1) < 2 or ekf_kernels_cached():
-        return None
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PROJECT_ROOT), env.get("PYTHONPATH", "")) if p)
-    code = "import sitl.warm_up as w; w.compile_ekf_kernels()"
-    try:
-        return subprocess.Popen([sys.executable, "-c", code], env=env, cwd=str(PROJECT_ROOT),
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)  # fmt: skip
-    except OSError:
-        return None  # no helper: this process compiles the EKF itself
+def start_helper(estimators: Iterable[str] = (DEFAULT_ESTIMATOR,)) -> None:
+    """Start the helper process compiling the autopilot's kernels into the cache (once per process;
+    not when they are cached, without a second core or without the jit). Call it as early as a
+    command knows it will serve: it runs while this process builds its vehicles."""
+    global _worker, _helper_started
+    with _helper_lock:
+        if _helper_started:
+            return
+        _helper_started = True
+        wanted = sorted(set(estimators))
+        if not JIT_ENABLED or (os.cpu_count() or 1) < 2 or autopilot_kernels_cached(wanted):
+            return
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PROJECT_ROOT), env.get("PYTHONPATH", "")) if p)
+        code = f"import sitl.warm_up as w; w.compile_autopilot_kernels({wanted!r})"
+        try:
+            _worker = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=str(PROJECT_ROOT),
+                                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                       stderr=subprocess.DEVNULL)  # fmt: skip
+        except OSError:
+            _worker = None  # no helper: this process compiles them itself
 
 
 def _join_worker() -> None:
@@ -100,7 +158,7 @@ def _join_worker() -> None:
     if w is None:
         return
     try:
-        w.wait(timeout=EKF_WORKER_TIMEOUT_S)
+        w.wait(timeout=HELPER_TIMEOUT_S)
     except subprocess.TimeoutExpired:
         w.kill()
         w.wait()
@@ -128,7 +186,7 @@ def warm_up_with(
     passes its own: this module sits below the run loop).
     ``background`` False: ``control_ticks`` too, in the foreground (the vehicles start on it).
     Once per process and estimator; returns as soon as the plain ticks are ready."""
-    global _background, _worker
+    global _background
     wanted = sorted(set(estimators))
     with _lock:
         todo = [e for e in wanted if e not in _warm]
@@ -136,14 +194,15 @@ def warm_up_with(
         if not todo and not first:
             return
         with compiling_notice():
-            if first:
-                _worker = _start_ekf_worker()
-                COMPILED_TICKS_READY.clear()  # the vehicles fly the plain ticks until it is set
             try:
-                for est in sorted(todo, key=lambda e: e == "ekf"):  # the EKF last: the helper has it
-                    if est == "ekf":
-                        _join_worker()
-                    fly_scratch(est, False)
+                if first:
+                    start_helper(wanted)  # a no-op when the command started it already
+                    COMPILED_TICKS_READY.clear()  # the vehicles fly the plain ticks until it is set
+                    if _worker is not None:  # this process's half while the helper does the autopilot's
+                        compile_vehicle_kernels()
+                _join_worker()
+                for est in todo:
+                    fly_scratch(est, False)  # what is left, the helper's kernels loaded from the cache
                     _warm.add(est)
             except BaseException:
                 COMPILED_TICKS_READY.set()

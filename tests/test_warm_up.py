@@ -64,9 +64,9 @@ def test_the_warm_up_scratch_vehicle_is_exempt_from_the_gate(counted) -> None:
     assert counted[0] > 0
 
 
-def test_the_ekf_helper_reaches_the_filter_kernels(monkeypatch) -> None:
-    """compile_ekf_kernels drives the EKF's public API far enough to fuse a GPS fix (so the helper
-    compiles the GPS kernels too, not only the sensor step)."""
+def test_the_helper_reaches_the_filter_and_control_kernels(monkeypatch) -> None:
+    """compile_autopilot_kernels drives the autopilot far enough for the EKF to fuse GPS fixes (so
+    the helper compiles the GPS kernels too, not only the sensor step) and runs both controllers."""
     import sitl.autopilot.estimator as est_mod
     import sitl.warm_up as warm
 
@@ -81,6 +81,23 @@ def test_the_ekf_helper_reaches_the_filter_kernels(monkeypatch) -> None:
             return attr
 
     monkeypatch.setattr(est_mod, "E", Watched())
-    warm.compile_ekf_kernels()
+    import sitl.autopilot.autopilot as ap_mod
+
+    controls: list[str] = []
+    real_c = ap_mod.C
+
+    class WatchedControl:
+        def __getattr__(self, name: str):
+            attr = getattr(real_c, name)
+            if name == "control_step":
+                return lambda *a: (controls.append(name), attr(*a))[1]
+            return attr
+
+    monkeypatch.setattr(ap_mod, "C", WatchedControl())
+    real_pc = real_c.position_control
+    monkeypatch.setattr(real_c, "position_control", lambda *a: (controls.append("position"), real_pc(*a))[1])
+    warm.compile_autopilot_kernels(["ekf"])
     assert {"ekf_sensor_step", "ekf_fuse_gps", "ekf_reset_horizontal"} <= set(seen)
     assert seen.count("ekf_fuse_gps") >= 5  # fix after fix, not only the first one
+    assert controls.count("control_step") == 300  # the 250 Hz step on every record
+    assert "position" in controls  # and the 50 Hz one

@@ -448,7 +448,7 @@ def _lcg(ss: np.ndarray) -> float:
     return s / LCG_M
 
 
-@njit(signature="boolean(float64[::1], int64)")  # one copy, not one per failure slot
+@njit
 def _fresh(ss: np.ndarray, f: int) -> bool:
     """Whether failure slot ``f`` takes a fresh reading at this due time (False: the last is held)."""
     mode = ss[SS_FAILURE + f]
@@ -465,7 +465,7 @@ def _fresh(ss: np.ndarray, f: int) -> bool:
     return True  # off (not reported), garbage, wrong, delayed: from a fresh reading
 
 
-@njit(signature="void(float64[::1], int64, float64[::1], int64, int64, float64, float64, float64)")
+@njit
 def _corrupt(
     ss: np.ndarray, f: int, sv: np.ndarray, base: int, n: int, lo: float, hi: float, wrong: float
 ) -> None:

@@ -178,6 +178,11 @@ def _run(args: argparse.Namespace, served: bool, web: Any, report_log: ReportLog
     live = web_live_url(args, web)
     first_sysid = 1 + (args.instance or 0)
     tlog = open_tlog(args)
+    if served and not px4:  # the helper compiles the autopilot's kernels while the vehicles are built
+        from sitl.autopilot.estimator import DEFAULT_ESTIMATOR
+        from sitl.warm_up import start_helper
+
+        start_helper([str(base.autopilot.get("estimator", DEFAULT_ESTIMATOR))])
     vehicles: list[Any] = []
     try:
         for i in range(count):
