@@ -32,7 +32,10 @@ except ImportError:  # pragma: no cover - exercised only on machines without num
     _numba = None
     _CPUDispatcher = object
 
-_OPTIONS = {"nopython": True, "boundscheck": None, "fastmath": False, "error_model": "numpy"}
+# no_cfunc_wrapper: numba builds a C-callable wrapper of every function for first-class function
+# values (a jitted function passed as an argument), which nothing here does; 4-6 % of a cold compile
+_OPTIONS = {"nopython": True, "boundscheck": None, "fastmath": False, "error_model": "numpy",
+            "no_cfunc_wrapper": True}  # fmt: skip
 
 
 class _Dispatcher(_CPUDispatcher):  # type: ignore[misc, valid-type]
