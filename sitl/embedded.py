@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from common.jit import njit
+from common.layout import Layout
 from sitl.autopilot import (
     Autopilot,
     AutopilotConfig,
@@ -37,8 +38,12 @@ from sitl.autopilot import (
     ParameterError,
     ParameterStore,
 )
-from sitl.autopilot.control import control_step
+from sitl.autopilot.control import control_step, position_control
 from sitl.autopilot.ekf import (
+    E_LAST_POS_T,
+    E_ORIGIN_SET,
+    E_POS,
+    E_VEL,
     HIL_ACCEL_GYRO,
     HIL_BARO,
     HIL_MAG,
@@ -70,6 +75,7 @@ from sitl.messages import (
     hil_state_quaternion_record,
 )
 from sitl.scenario import ScenarioError
+from sitl.scheduler import W_ALWAYS, W_X
 from sitl.simulation import throttle_command
 from vehicle.airframe import Airframe
 from vehicle.fuel_gauge import LOAD_MARGIN
@@ -102,6 +108,7 @@ from vehicle.sensors import (
 )
 
 MAV_MODE_FLAG_SAFETY_ARMED = 128  # HIL_ACTUATOR_CONTROLS.mode: armed (as the runner applies it)
+NOISE_CHUNK_TICKS = 2500  # a long run refills the noise block every this many ticks (10 s at 250 Hz)
 SCRIPT_CONVERGE_WAIT_S = 30.0  # [s] the script waits this long past takeoff_s for the EKF to converge
 
 AUTOPILOT_KEYS = (
@@ -379,6 +386,84 @@ COMPILED_TICKS_READY.set()
 TICKS_DONE = 0  # all n ticks done (no physics after the last)
 TICKS_PYTHON = 1  # at a tick that needs Python: sensed, its HIL_STATE_QUATERNION built, not controlled
 TICKS_STOPPED = 2  # before sensing a tick (noise block short, time went backwards): physics at that tick
+TICKS_WATCH = 3  # at a tick where a watched task is not quiet: the tick done, the task due there
+
+# the steady 50 Hz step's array (control_ticks' ``outer``): Autopilot.steady_outer_state, and what
+# control_ticks writes back at every return (the next 50 Hz time and the thrust set-point)
+OUTER_LAYOUT = Layout(
+    (
+        ("steady", 1, "-"),  # 1: the 50 Hz step may run compiled
+        ("next_us", 1, "us"),
+        ("thrust", 1, "-"),
+        ("period_us", 1, "us"),
+        ("landed_thrust", 1, "-"),  # below it the land detector would start its timer
+        ("pos_timeout_us", 1, "us"),  # the EKF's position is valid this long after a GPS fusion
+        ("sp_yaw", 1, "rad"),
+        ("dt", 1, "s"),  # the position controller's step
+        ("sp_pos", 3, "m"),
+        ("sp_vel", 3, "m/s"),
+    )
+)
+O_STEADY = OUTER_LAYOUT["steady"]
+O_NEXT_US = OUTER_LAYOUT["next_us"]
+O_THRUST = OUTER_LAYOUT["thrust"]
+O_PERIOD_US = OUTER_LAYOUT["period_us"]
+O_LANDED_THRUST = OUTER_LAYOUT["landed_thrust"]
+O_POS_TIMEOUT_US = OUTER_LAYOUT["pos_timeout_us"]
+O_SP_YAW = OUTER_LAYOUT["sp_yaw"]
+O_DT = OUTER_LAYOUT["dt"]
+O_SP_POS = OUTER_LAYOUT["sp_pos"]
+O_SP_VEL = OUTER_LAYOUT["sp_vel"]
+OUTER_SIZE = OUTER_LAYOUT.size
+# the compiled step leaves it to Python this long before the position estimate would time out
+# (conservative: Python then decides, with its own clock, exactly as before)
+OUTER_POS_MARGIN_US = 200_000
+
+# no watched tasks (sitl.scheduler.Watch)
+NO_WATCH_NEXT = np.zeros(0, dtype=np.int64)
+NO_WATCH_ROWS = np.zeros((0, 5))
+
+
+@njit
+def _steady_outer_ok(t_us: int, thrust: float, ekf: np.ndarray, outer: np.ndarray) -> bool:
+    """The guards Autopilot.steady_outer_state leaves to the tick: declared steady, the thrust
+    set-point not below the land detector's threshold, GPS fused well within the position timeout,
+    a finite position."""
+    if outer[O_STEADY] < 0.5 or ekf.shape[0] == 0 or thrust < outer[O_LANDED_THRUST]:
+        return False
+    if ekf[E_ORIGIN_SET] < 0.5 or t_us - ekf[E_LAST_POS_T] > outer[O_POS_TIMEOUT_US] - OUTER_POS_MARGIN_US:
+        return False
+    for i in range(3):
+        if not math.isfinite(ekf[E_POS + i]):
+            return False
+    return True
+
+
+@njit
+def _watch_trips(
+    t_us: int, x: np.ndarray, aux: np.ndarray, w_next: np.ndarray, w_period: np.ndarray, w_rows: np.ndarray
+) -> bool:
+    """At tick ``t_us``: does a row of a watched task due now trip? If not, those tasks move on."""
+    due = False
+    for k in range(w_next.shape[0]):
+        if w_next[k] == t_us:
+            due = True
+    if not due:
+        return False
+    for r in range(w_rows.shape[0]):
+        k = int(w_rows[r, 0])
+        if w_next[k] != t_us:
+            continue
+        a = int(w_rows[r, 1])
+        if a == W_ALWAYS:
+            return True
+        v = x[int(w_rows[r, 2])] if a == W_X else aux[int(w_rows[r, 2])]
+        if v - w_rows[r, 3] > w_rows[r, 4]:
+            return True
+    for k in range(w_next.shape[0]):
+        if w_next[k] == t_us:
+            w_next[k] += w_period[k]
+    return False
 
 
 # numba's on-disk cache keys control_ticks on this file only: a change of a compiled callee in
@@ -421,6 +506,11 @@ def control_ticks(
     motors: np.ndarray,
     ekf: np.ndarray,
     hs: np.ndarray,
+    outer: np.ndarray,
+    pst: np.ndarray,
+    w_next: np.ndarray,
+    w_period: np.ndarray,
+    w_rows: np.ndarray,
 ) -> tuple[int, int, int]:
     """Up to ``n`` backend ticks, the first after ``lead_steps`` physics steps from ``t_us`` [µs] and
     ``tick_steps`` physics steps between two of them.
@@ -437,6 +527,19 @@ def control_ticks(
     calls again with ``resume``, which starts with that tick's control step. It returns
     ``TICKS_STOPPED`` before sensing a tick when the noise block could run short (or the sensor time
     would go backwards).
+
+    The 50 Hz step itself runs here when the autopilot has declared it steady (``outer``, from
+    ``Autopilot.steady_outer_state``: :data:`OUTER_LAYOUT`; ``pst`` its position-controller state)
+    and the tick has no GPS or battery reading and passes the guards the declaration leaves to it
+    (thrust set-point not below the land detector's, GPS fused recently, a finite position); its
+    next time and thrust are written back to ``outer`` at every return.
+
+    Watched tasks (``sitl.scheduler``: other tasks the run goes past while firing them would change
+    nothing): task ``k`` is due at ``w_next[k]`` [µs] every ``w_period[k]``; at each of its ticks,
+    after the control step, its rows of ``w_rows`` (task, array: ``W_X`` / ``W_AUX`` / ``W_ALWAYS``,
+    index, offset, threshold) are checked: one with ``array[index] - offset > threshold`` (or
+    ``W_ALWAYS``) ends the run at that tick with ``TICKS_WATCH`` (the tick done, its tasks left due
+    at it); else ``w_next[k]`` moves on one period.
     No physics after the n-th tick.
     Returns (ticks done, time [µs] of the simulation then, why it stopped: ``TICKS_*``).
     """
@@ -447,16 +550,41 @@ def control_ticks(
         if resume:
             resume = False
         else:
-            if ss[SS_NOISE_POS] + NOISE_PER_SAMPLE > noise.shape[0]:
-                return done, t_us, TICKS_STOPPED
-            if sense_state(t_us, x, aux, p, tv, ss, sv, noise):
+            if ss[SS_NOISE_POS] + NOISE_PER_SAMPLE > noise.shape[0] or sense_state(
+                t_us, x, aux, p, tv, ss, sv, noise
+            ):
+                outer[O_NEXT_US] = next_outer_us
+                outer[O_THRUST] = thrust
                 return done, t_us, TICKS_STOPPED
             hsq_from_sample_vector(t_us, sv, hsq)
             if ekf.shape[0] > 0:  # the EKF on this tick's HIL_SENSOR record (writes q, rates)
                 hil_sensor_from_sample_vector(t_us, sv, hs)
                 ekf_sensor_step(ekf, hs)
             if t_us >= next_outer_us or sv[SV_GPS_NEW] > 0.5 or sv[SV_BATTERY_NEW] > 0.5:
-                return done, t_us, TICKS_PYTHON
+                if (
+                    t_us < next_outer_us
+                    or sv[SV_GPS_NEW] > 0.5
+                    or sv[SV_BATTERY_NEW] > 0.5
+                    or not _steady_outer_ok(t_us, thrust, ekf, outer)
+                ):
+                    outer[O_NEXT_US] = next_outer_us
+                    outer[O_THRUST] = thrust
+                    return done, t_us, TICKS_PYTHON
+                # the autopilot's 50 Hz step, steady (Autopilot.steady_outer_state): the position
+                # controller on the EKF's estimate, nothing else
+                period = int(outer[O_PERIOD_US])
+                next_outer_us = t_us + period - period // 10
+                thrust = position_control(
+                    ekf[E_POS : E_POS + 3],
+                    ekf[E_VEL : E_VEL + 3],
+                    outer[O_SP_POS : O_SP_POS + 3],
+                    outer[O_SP_VEL : O_SP_VEL + 3],
+                    outer[O_SP_YAW],
+                    g,
+                    pst,
+                    outer[O_DT],
+                    q_sp,
+                )
         control_tick(
             fly,
             idle,
@@ -477,7 +605,13 @@ def control_ticks(
             failed,
         )
         done += 1
+        if w_next.shape[0] > 0 and _watch_trips(t_us, x, aux, w_next, w_period, w_rows):
+            outer[O_NEXT_US] = next_outer_us
+            outer[O_THRUST] = thrust
+            return done, t_us, TICKS_WATCH
         if done == n:
+            outer[O_NEXT_US] = next_outer_us
+            outer[O_THRUST] = thrust
             return done, t_us, TICKS_DONE
         t_us = step_many(x, aux, p, rot, ocv_soc, ocv_v, t_us, dt_us, tick_steps)
 
@@ -564,6 +698,8 @@ class EmbeddedAutopilotBackend:
         self._hsq = np.zeros(HSQ_SIZE)  # HIL_STATE_QUATERNION array record of the compiled ticks
         self.compiled_ticks_exempt = False  # True: the warm-up's scratch vehicle compiling control_ticks
         self._hs = np.zeros(HS_SIZE)  # HIL_SENSOR array record of the compiled ticks (EKF)
+        self._outer = np.zeros(OUTER_SIZE)  # control_ticks' steady 50 Hz step (_outer_state)
+        self._no_pst = np.zeros(0)
         self._failed_list: list[bool] | None = None  # sim.motor_failed as _failed was made from
         self._failed = np.zeros(0, dtype=np.bool_)
         self._script_done = False
@@ -650,18 +786,22 @@ class EmbeddedAutopilotBackend:
             for sink in self.event_sinks:
                 sink(time_us, sev, text)
 
-    def run_ticks(self, time_us: int, n: int) -> int:
+    def run_ticks(self, time_us: int, n: int, watch: Any = None) -> int:
         """The scheduler's hot path: up to ``n`` ticks at ``rate_hz`` from ``time_us``, physics between.
 
         The simulation may be behind ``time_us`` (whole physics steps): it is advanced there first.
         Each tick equals ``on_tick`` followed by the runner's ``apply_actuator_command``, with the
         physics steps between the ticks, all in :func:`control_ticks` (compiled, several ticks in one
-        call) except the autopilot's Python part at the ticks that need it (its 50 Hz step, a new GPS
-        or battery reading: :meth:`_python_part`). The HIL_SENSOR record is not built on this path
-        (the estimator that runs on HIL_STATE_QUATERNION arrays reads nothing else but HIL_GPS for its
-        fix); HIL_GPS and BATTERY_STATUS are, at the ticks with a new reading.
+        call) except the autopilot's Python part at the ticks that need it (its 50 Hz step unless it
+        is steady, a new GPS or battery reading: :meth:`_python_part`). The HIL_SENSOR record is not
+        built on this path (the estimator that runs on HIL_STATE_QUATERNION arrays reads nothing else
+        but HIL_GPS for its fix); HIL_GPS and BATTERY_STATUS are, at the ticks with a new reading.
+        ``watch`` (a :class:`sitl.scheduler.Watch`): other tasks the run may go past while they are
+        quiet; it stops at the first tick of one that is not (their next ticks are left in
+        ``watch.next_us``), and asks them again after each Python part.
         Returns the ticks done (0 when the next tick needs the full ``on_tick``: script pending, no
-        compiled estimator; fewer than ``n`` when the noise block ran short).
+        compiled estimator; fewer than ``n`` when the sensor time went backwards or a watched task is
+        due).
         """
         sim = self.sim
         dt_us = sim.physics_dt_us
@@ -679,14 +819,20 @@ class EmbeddedAutopilotBackend:
         if state is None:
             return 0
         sensors = sim.sensors
-        noise = sensors.ensure_noise(NOISE_PER_SAMPLE * n)
+        noise = sensors.ensure_noise(NOISE_PER_SAMPLE * min(n, NOISE_CHUNK_TICKS))
         steps = 1_000_000 // self.rate_hz // dt_us
         if sim.motor_failed != self._failed_list:  # the kernels' copy of the failed motors
             self._failed_list = list(sim.motor_failed)
             self._failed = np.array(self._failed_list, dtype=np.bool_)
         failed = self._failed
         hsq = self._hsq
+        outer, pst = self._outer_state(state)
+        if watch is None:
+            w_next, w_period, w_rows = NO_WATCH_NEXT, NO_WATCH_NEXT, NO_WATCH_ROWS
+        else:
+            w_next, w_period, w_rows = watch.next_us, watch.period_us, watch.rows
         done = 0
+        last_us = -1  # the last tick done
         t = sim.time_us
         resume = False  # control_ticks resumes at a tick it has sensed (after the Python part)
         while True:
@@ -711,27 +857,65 @@ class EmbeddedAutopilotBackend:
                 failed,
                 *state,
                 self._hs,
+                outer,
+                pst,
+                w_next,
+                w_period,
+                w_rows,
             )
+            done += k
+            if k:
+                last_us = t if why in (TICKS_DONE, TICKS_WATCH) else t - steps * dt_us
+            sim.time_us = t
+            lead = 0
+            steady = outer[O_STEADY] > 0.5
+            if steady:  # compiled 50 Hz steps may have run: their result to the autopilot
+                ap.set_outer_result(int(outer[O_NEXT_US]), float(outer[O_THRUST]))
+            if why == TICKS_STOPPED and sensors.state[SS_NOISE_POS] + NOISE_PER_SAMPLE > noise.shape[0]:
+                noise = sensors.ensure_noise(NOISE_PER_SAMPLE * min(n - done, NOISE_CHUNK_TICKS))
+                resume = False
+                if steady:  # the next 50 Hz time and the thrust have moved on
+                    state = ap.control_tick_state()
+                continue
             if why != TICKS_PYTHON:
                 break
-            done += k  # those k ticks need no finish_control_ticks: the Python part supersedes it
-            sim.time_us = t
             self._python_part(t)
             resume = True
             state = ap.control_tick_state()
-            lead = 0
-            if done + 1 == n:  # only this tick's control is left: = control_ticks(1, .., resume)
+            outer, pst = self._outer_state(state)
+            if watch is not None:
+                watch.refresh()  # what the Python part changed may make a watched task fire
+                w_rows = watch.rows
+            elif done + 1 == n:  # only this tick's control is left: = control_ticks(1, .., resume)
                 control_tick(*state[1:], hsq, sim.aux, failed)
-                k, why = 1, TICKS_DONE
+                done, last_us = n, t
                 break
-        done += k
-        sim.time_us = t
-        if k:
-            last_us = t if why == TICKS_DONE else t - steps * dt_us
+        if done:
             self._sensed_us = last_us
             # the record of the last tick (a resumed one's: control_ticks does not sense it again)
             ap.finish_control_ticks(last_us, hsq)
         return done
+
+    def _outer_state(self, state: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """``control_ticks``' ``outer`` and ``pst`` arrays from ``Autopilot.steady_outer_state``
+        (not steady: the step stays in Python), with the autopilot's next 50 Hz time and thrust."""
+        outer = self._outer
+        outer[O_NEXT_US] = state[0]
+        outer[O_THRUST] = state[4]
+        steady = self.autopilot.steady_outer_state()
+        if steady is None:
+            outer[O_STEADY] = 0.0
+            return outer, self._no_pst
+        sp_pos, sp_vel, sp_yaw, pst, dt, period_us, landed_thrust, pos_timeout_us = steady
+        outer[O_STEADY] = 1.0
+        outer[O_PERIOD_US] = period_us
+        outer[O_LANDED_THRUST] = landed_thrust
+        outer[O_POS_TIMEOUT_US] = pos_timeout_us
+        outer[O_SP_YAW] = sp_yaw
+        outer[O_DT] = dt
+        outer[O_SP_POS : O_SP_POS + 3] = sp_pos
+        outer[O_SP_VEL : O_SP_VEL + 3] = sp_vel
+        return outer, pst
 
     def _python_part(self, time_us: int) -> None:
         """The autopilot's part of ``on_tick`` at a tick :func:`control_ticks` has sensed, up to the

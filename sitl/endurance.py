@@ -111,6 +111,30 @@ class _Monitor:
             else:
                 self.alt_low_since = None
 
+    def quiet(self) -> tuple | None:
+        """``sitl.scheduler`` quiet task: the rows under which the next firing changes nothing (no new
+        battery warning; holding altitude: the vehicle not more than ``ALT_LOST_M`` below the
+        set-point), or None."""
+        ap = self.ap
+        if ap.battery.warning > self._level_seen:
+            return None
+        st = ap.state
+        mode = st.mode
+        if not st.armed or st.landed or mode in _LANDING_MODES or mode[1] == 2:
+            return ()
+        sp_d = st.sp.pos[2]
+        if not math.isfinite(sp_d):
+            return ()
+        if self.alt_low_since is not None:
+            return None
+        return (("x", X_POS + 2, float(sp_d), ALT_LOST_M),)
+
+    def stop_quiet(self) -> tuple | None:
+        """The rows under which :meth:`stop` stays False (the pack's cut-off not set), or None."""
+        if (self.flight.touchdown_us is not None and not self.ap.armed) or self.alt_lost_us is not None:
+            return None
+        return (("aux", A_CUT, 0.0, 0.5),)
+
     def stop(self) -> bool:
         """Why the flight is over ("" while it is not), after every task of the tick has run."""
         if self.flight.touchdown_us is not None and not self.ap.armed:
@@ -120,6 +144,17 @@ class _Monitor:
         elif self.alt_lost_us is not None:
             self.reason = "altitude could no longer be held"
         return bool(self.reason)
+
+
+class _StopRule:
+    """``_Monitor.stop`` as the run's stop condition, with its ``quiet`` rows (``sitl.scheduler``)."""
+
+    def __init__(self, mon: _Monitor) -> None:
+        self.mon = mon
+        self.quiet = mon.stop_quiet
+
+    def __call__(self) -> bool:
+        return self.mon.stop()
 
 
 def run_endurance(
@@ -135,7 +170,8 @@ def run_endurance(
         attach_mavlink(vehicle, [], 1, tlog, served=False)
     mon = _Monitor(vehicle)
     vehicle.extra_tasks.append((MONITOR_RATE_HZ, mon))
-    interrupted, wall, _ = run_vehicles([vehicle], scenario.duration_us, display=None, stop_when=mon.stop)
+    interrupted, wall, _ = run_vehicles([vehicle], scenario.duration_us, display=None,
+                                        stop_when=_StopRule(mon))  # fmt: skip
     if interrupted:
         raise KeyboardInterrupt
     sim, backend, flight = vehicle.sim, vehicle.embedded, vehicle.monitor

@@ -41,6 +41,20 @@ class FlightMonitor:
             if not ap.armed:
                 self._over = True
 
+    def quiet(self) -> tuple | None:
+        """``sitl.scheduler`` quiet task: () while its next firing would change nothing (in the air
+        after the takeoff it has seen, or on the ground before one / after it is over), else None."""
+        ap = self.autopilot
+        if ap.armed and not ap.landed:
+            fresh = self.touchdown_us is None and self.landing_soc is None
+            fresh = fresh and self.landing_remaining_pct is None
+            return () if self.takeoff_us is not None and fresh else None
+        if self.takeoff_us is None:
+            return ()
+        if self.touchdown_us is None and ap.landed:
+            return None
+        return () if ap.armed or self._over else None
+
     @property
     def flew(self) -> bool:
         return self.takeoff_us is not None

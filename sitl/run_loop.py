@@ -445,6 +445,20 @@ class StatusLine:
             sys.stderr.flush()
 
 
+class _FlightsOver:
+    """``stop_when="flight"``: every vehicle the autopilot flies has flown and disarmed. Quiet
+    (``sitl.scheduler``) while it is not: only their flight monitors' firings change it."""
+
+    def __init__(self, flown: Sequence[Vehicle]) -> None:
+        self.flown = list(flown)
+
+    def __call__(self) -> bool:
+        return all(v.flight_over() for v in self.flown)
+
+    def quiet(self) -> tuple | None:
+        return None if self() else ()
+
+
 def run_vehicles(
     vehicles: Sequence[Vehicle],
     end_us: int,
@@ -484,7 +498,7 @@ def run_vehicles(
     if stop_when == "flight":
         flown = [v for v in vehicles if v.monitor is not None]
         if flown:
-            conditions.append(lambda: all(v.flight_over() for v in flown))
+            conditions.append(_FlightsOver(flown))
     elif callable(stop_when):
         conditions.append(stop_when)
     if stop_event is not None:

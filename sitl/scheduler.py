@@ -16,13 +16,31 @@ stop early (it returns how many it did; the scheduler then fires the task normal
 the simulation to ``time_us`` if ``run_ticks`` did not). So the other tasks keep their rates and
 order; ``should_stop`` is evaluated after each firing of the other tasks and after each such run (a
 condition on the vehicle state alone is seen at that granularity).
+
+Quiet tasks: a later-registered periodic task whose function has ``quiet() -> rows | None`` does not
+end a hot run when firing it would change nothing. ``quiet()`` returns None when its next firing may
+act, else the rows (``("x" | "aux", index, offset, threshold)``, possibly none) under which it stays
+a no-op: as long as ``sim.<array>[index] - offset > threshold`` holds for none of them at its tick
+(the state after the hot task's firing there, as it would see it). The hot task checks the rows at
+those ticks in its compiled loop (:class:`Watch`), asks ``quiet()`` again after any Python of its
+own, and stops at the first tick where a row trips; the tasks due there then fire as usual. A
+``should_stop`` with a ``quiet()`` of its own (its rows checked at every such tick; None: it would
+stop) lets the run go past them too; one without keeps the runs as short as before. So a flight
+monitor that only watches the altitude costs nothing until the altitude moves, and the flight is
+the same flight (``tests/test_quiet_tasks.py``). ``Scheduler.watch_quiet = False`` turns it off.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
+
+import numpy as np
+
+# the arrays a quiet task's rows read (sitl.embedded.control_ticks checks them)
+W_X, W_AUX, W_ALWAYS = 0, 1, 2
+_W_ARRAYS = {"x": W_X, "aux": W_AUX}
 
 
 class Steppable(Protocol):
@@ -38,11 +56,43 @@ class _Task:
     period_ticks: int  # 0 = one-shot
     next_tick: int
     fn: Callable[[int], None]
-    run_ticks: Callable[[int, int], int] | None = None  # hot task: runs n firings itself
+    run_ticks: Callable[..., int] | None = None  # hot task: runs n firings itself
+    quiet: Callable[[], Any] | None = None  # quiet task: rows under which its firing is a no-op
+
+
+class Watch:
+    """The quiet tasks a hot run goes past: ``next_us`` / ``period_us`` [µs] (int64, per task; the
+    hot task moves ``next_us`` on past each quiet tick) and ``rows`` (float64 (m, 5): task, array,
+    index, offset, threshold; ``W_ALWAYS``: it fires at its next tick) from their ``quiet()`` and
+    the stop condition's, rebuilt by :meth:`refresh`."""
+
+    def __init__(self, tasks: Sequence[_Task], stop: Callable[[], Any] | None, dt_us: int) -> None:
+        self.tasks = list(tasks)
+        self.stop = stop
+        self.next_us = np.array([t.next_tick * dt_us for t in tasks], dtype=np.int64)
+        self.period_us = np.array([t.period_ticks * dt_us for t in tasks], dtype=np.int64)
+        self.rows = np.zeros((0, 5))
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Ask every task (and the stop condition) again: after anything changed in Python."""
+        stop_rows = self.stop() if self.stop is not None else ()
+        rows: list[tuple[float, float, float, float, float]] = []
+        for k, task in enumerate(self.tasks):
+            assert task.quiet is not None
+            mine = task.quiet()
+            if mine is None or stop_rows is None:
+                rows.append((k, W_ALWAYS, 0.0, 0.0, 0.0))
+                continue
+            for name, index, offset, threshold in (*mine, *stop_rows):
+                rows.append((k, _W_ARRAYS[name], index, float(offset), float(threshold)))
+        self.rows = np.array(rows, dtype=np.float64).reshape(-1, 5)
 
 
 class Scheduler:
     """Task scheduler over a :class:`Steppable` simulation (physics rate = 1 / physics_dt_us)."""
+
+    watch_quiet = True  # False: quiet tasks end hot runs like any other (the flight is the same)
 
     def __init__(self, sim: Steppable) -> None:
         self.sim = sim
@@ -61,7 +111,8 @@ class Scheduler:
                 f"task {name or fn!r}: rate {rate_hz} Hz is not an integer divisor of the physics rate "
                 f"{physics_rate} Hz"
             )
-        self._tasks.append(_Task(name, int(round(ticks)), self._tick(), fn, getattr(fn, "run_ticks", None)))
+        self._tasks.append(_Task(name, int(round(ticks)), self._tick(), fn, getattr(fn, "run_ticks", None),
+                                 getattr(fn, "quiet", None)))  # fmt: skip
 
     def at(self, time_us: int, fn: Callable[[int], None], name: str = "") -> None:
         """Call ``fn(time_us)`` once when the simulation reaches ``time_us`` (rounded up to a tick)."""
@@ -75,7 +126,9 @@ class Scheduler:
         end_tick = end_us // dt
         tasks = self._tasks
         now = sim.time_us // dt
-        now = self._advance(now, now, end_tick)
+        stop_quiet = None if should_stop is None else getattr(should_stop, "quiet", None)
+        watch = self.watch_quiet and (should_stop is None or stop_quiet is not None)
+        now = self._advance(now, now, end_tick, watch, stop_quiet)
         while True:
             for task in tuple(tasks):
                 if task.next_tick <= now:
@@ -87,19 +140,28 @@ class Scheduler:
             if now >= end_tick or (should_stop is not None and should_stop()):
                 return
             nxt = min([t.next_tick for t in tasks], default=end_tick)
-            now = self._advance(now, max(now + 1, min(nxt, end_tick)), end_tick)
+            now = self._advance(now, max(now + 1, min(nxt, end_tick)), end_tick, watch, stop_quiet)
 
-    def _advance(self, now: int, due: int, end_tick: int) -> int:
+    def _advance(
+        self,
+        now: int,
+        due: int,
+        end_tick: int,
+        watch: bool = False,
+        stop_quiet: Callable[[], Any] | None = None,
+    ) -> int:
         """From tick ``now`` to ``due`` (the next tick where a task may be due); returns the tick then.
 
         If the first task due at ``due`` is hot, it runs its firings from there (its ``run_ticks``
         advances the simulation to ``due`` first): at ``due + k * period`` before any earlier-registered
         task is due and up to the next firing of a later-registered task (it fires first at a shared
-        tick) or the end. Otherwise the simulation is advanced to ``due``.
+        tick) or the end; with ``watch``, past the later tasks that are quiet (module docstring) and
+        fire at its own ticks. Otherwise the simulation is advanced to ``due``.
         """
         sim = self.sim
         hot = None
         before = after = end_tick
+        watched: list[_Task] = []
         for task in self._tasks:
             if hot is None:
                 if task.next_tick <= due:
@@ -109,16 +171,30 @@ class Scheduler:
                 elif task.next_tick <= before:
                     before = task.next_tick - 1
             elif task.next_tick < after:
-                after = task.next_tick
+                if (
+                    watch
+                    and task.quiet is not None
+                    and task.period_ticks
+                    and task.period_ticks % hot.period_ticks == 0
+                    and (task.next_tick - due) % hot.period_ticks == 0
+                ):
+                    watched.append(task)  # a quiet candidate at the hot task's ticks
+                else:
+                    after = task.next_tick
         last = before if before < after else after
         if hot is not None and last >= due:
             dt = sim.physics_dt_us
             n = (last - due) // hot.period_ticks + 1
-            done = hot.run_ticks(due * dt, n)
+            w = None
+            if watched:
+                w = Watch([t for t in watched if t.next_tick <= last], stop_quiet, dt)
+            done = hot.run_ticks(due * dt, n, w) if w is not None and w.tasks else hot.run_ticks(due * dt, n)
             now = sim.time_us // dt
             if done:
-                # all n done: the last firing was at `now`; else the next one is due at `now`
-                hot.next_tick = now + hot.period_ticks if done == n else now
+                hot.next_tick = due + done * hot.period_ticks  # all n, or up to a tick not done
+                if w is not None:
+                    for k, task in enumerate(w.tasks):
+                        task.next_tick = int(w.next_us[k]) // dt
                 return now
         if due > now:
             sim.step(due - now)

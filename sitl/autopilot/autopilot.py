@@ -60,12 +60,12 @@ from sitl.autopilot.battery import (
 )
 from sitl.autopilot.commander import Commander
 from sitl.autopilot.config import AutopilotConfig
-from sitl.autopilot.estimator import DEFAULT_ESTIMATOR, LocalProjection, make_estimator
+from sitl.autopilot.estimator import DEFAULT_ESTIMATOR, POS_TIMEOUT_US, LocalProjection, make_estimator
 from sitl.autopilot.failsafe import Failsafe
 from sitl.autopilot.failure_detector import FailureDetector
 from sitl.autopilot.follow import FOLLOW_TARGET, FollowMe
 from sitl.autopilot.geofence import Geofence
-from sitl.autopilot.land_detector import LandDetector
+from sitl.autopilot.land_detector import LANDED_THRUST, LandDetector
 from sitl.autopilot.manual import ALTCTL, MANUAL_MODES, STABILIZED, ManualControl
 from sitl.autopilot.modes import HOLD, LAND, MISSION, OFFBOARD, READY, RTL, TAKEOFF, Mode
 from sitl.autopilot.navigator import Navigator
@@ -366,6 +366,67 @@ class Autopilot:
             self._thrust,
             *tail,
         )
+
+    def steady_outer_state(self) -> tuple | None:
+        """For a compiled caller that also runs the 50 Hz step (``sitl.embedded.control_ticks``): the
+        arguments of ``control.position_control`` when the next 50 Hz step would do nothing else, or None.
+
+        That is a steady HOLD in the air on the EKF (armed, not landed, flying, home set, set-point
+        unchanged since the last step, no geofence, no stick or ground-station link to lose, no
+        position-loss failsafe, no land-detector timer running, the gains already as the step sets
+        them, no spool-up). Then, at a tick with no GPS and no BATTERY_STATUS reading, where the
+        thrust set-point is not below ``landed_thrust`` (the land detector's "low thrust") and the
+        EKF fused GPS less than ``pos_timeout_us`` ago with a finite position, :meth:`update` before
+        its control step would do exactly: ``next_outer_us = t + period_us - period_us // 10`` and
+        ``thrust = position_control(pos, vel, sp_pos, sp_vel, sp_yaw, g, pst, outer_dt, q_sp)`` on
+        the EKF's position and velocity; ``time_us`` and the estimator's time are left for
+        :meth:`finish_control_ticks`. The caller writes the new ``next_outer_us`` and thrust back
+        with :meth:`set_outer_result`. Returns ``(sp_pos, sp_vel, sp_yaw, pst, outer_dt, period_us,
+        landed_thrust, pos_timeout_us)``.
+        """
+        s, est = self.state, self.estimator
+        if (
+            s.mode != HOLD
+            or not s.armed
+            or s.landed
+            or not self._fly
+            or getattr(est, "state", None) is None
+            or est.projection is None
+            or not est.valid
+            or s.home.ned is None
+            or self._spool_t0_us is not None
+            or self.land_detector._maybe_landed_us is not None
+            or self.position_loss.active
+            or self.failsafe["position_loss"]
+            or s.events
+        ):
+            return None
+        sp, p, g = s.sp, self.params, self._g
+        if sp.climb_max is not None or not math.isnan(sp.yaw_rate_ff):
+            return None
+        fence = self.geofence  # its check a no-op: no areas, no distance limits, not breached
+        if (fence.fence_items or fence.breached or fence._inside_since_us is None
+                or p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0):  # fmt: skip
+            return None
+        m = self.manual  # no link whose loss check_links could report
+        if not (m.rc_lost or m.time_us is None or p["COM_RC_IN_MODE"] == 4):
+            return None
+        if not (m.link_lost or m.gcs_time_us is None):
+            return None
+        xy = p["MPC_XY_VEL_MAX"]
+        if self.failsafe["battery_over_temperature"]:
+            xy = p["MPC_XY_VEL_MAX"] * p["BAT_T_DERATE"]
+        if (g[C.G_VEL_XY_MAX] != min(xy, sp.speed_xy) or g[C.G_VEL_UP_MAX] != p["MPC_Z_VEL_MAX_UP"]
+                or g[C.G_VEL_DN_MAX] != p["MPC_Z_VEL_MAX_DN"]):  # fmt: skip
+            return None
+        return (sp.pos, sp.vel, float(sp.yaw), self._pst, self._outer_dt, self._outer_period_us,
+                LANDED_THRUST * p["MPC_THR_HOVER"], POS_TIMEOUT_US)  # fmt: skip
+
+    def set_outer_result(self, next_outer_us: int, thrust: float) -> None:
+        """After compiled 50 Hz steps (:meth:`steady_outer_state`): the time of the next one [µs] and
+        the thrust set-point of the last."""
+        self._next_outer_us = next_outer_us
+        self._thrust = thrust
 
     def position_control_state(self) -> tuple:
         """The arguments of ``control.position_control`` after the 50 Hz mode logic (for benches):
