@@ -77,6 +77,7 @@ from vehicle.layout import (
     A_KE_DEV,
     A_LOW_T,
     A_OCV,
+    A_ON_GROUND,
     A_R0_DEV,
     A_RC_DEV,
     A_RM_DEV,
@@ -239,9 +240,23 @@ CONVERTER_SWITCHED = 2
 N_MECH = 17
 # powers integrated alongside it: friction (4) and aerodynamic shaft work (4)
 N_MECH_POWER = 2 * N_ROTORS
-# work buffer of one physics step: torques and thrust speeds (8), RK4 start, stages and trial
-# state (6 x 17), stage powers (4 x 8)
-SCRATCH_SIZE = 18 + 6 * N_MECH + 4 * N_MECH_POWER
+# work buffer of one physics step, by offset: motor torques (4) and thrust speeds (4), the
+# windings' decay factors and what they were computed for (10), RK4 start, stages and trial state
+# (6 x 17), stage powers (4 x 8)
+S_TORQUE = 0
+S_THRUST_SPEED = 4
+S_DECAY = 8
+S_Y0 = 18
+S_K1 = S_Y0 + N_MECH
+S_K2 = S_K1 + N_MECH
+S_K3 = S_K2 + N_MECH
+S_K4 = S_K3 + N_MECH
+S_YT = S_K4 + N_MECH
+S_P1 = S_YT + N_MECH
+S_P2 = S_P1 + N_MECH_POWER
+S_P3 = S_P2 + N_MECH_POWER
+S_P4 = S_P3 + N_MECH_POWER
+SCRATCH_SIZE = S_P4 + N_MECH_POWER
 # [s] period of the thermal update: the fastest node (a motor winding, C/G ~ 6 s) is slower by far,
 # and the heat is the exact increment of the loss accumulators whatever the period
 THERMAL_PERIOD_S = 0.01
@@ -264,24 +279,26 @@ def _minv_row(
 
 @njit
 def mechanical_derivative(
-    y: np.ndarray,
+    s: np.ndarray,
+    yo: int,
     p: np.ndarray,
     rot: np.ndarray,
-    motor_torque: np.ndarray,
-    thrust_speed: np.ndarray,
     use_thrust_speed: bool,
-    dy: np.ndarray,
-    power: np.ndarray,
+    dyo: int,
+    po: int,
 ) -> None:
-    """Write d/dt of the mechanical state ``y`` into ``dy`` and the friction/aero powers [W] into ``power``.
+    """Write d/dt of the mechanical state at ``s[yo:yo + N_MECH]`` into ``s[dyo:dyo + N_MECH]`` and
+    the friction/aero powers [W] into ``s[po:po + N_MECH_POWER]``.
 
-    ``motor_torque`` [N m] is the electromagnetic torque on each rotor, held over the step.
-    ``thrust_speed`` [rad/s] replaces the rotor speed in the thrust law when ``use_thrust_speed``
-    (the paper library's locked-shaft motor, whose thrust follows a virtual speed).
+    ``s`` is the step's scratch buffer (see SCRATCH_SIZE): the electromagnetic torque on each rotor
+    [N m], held over the step, at ``S_TORQUE``; at ``S_THRUST_SPEED`` the speed [rad/s] that
+    replaces the rotor speed in the thrust law when ``use_thrust_speed`` (the paper library's
+    locked-shaft motor, whose thrust follows a virtual speed). Offsets into one buffer, not views
+    of it: a view is a reference-counted array made (and freed) each time, 4 calls a step.
     """
-    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    qw, qx, qy, qz = s[yo + 6], s[yo + 7], s[yo + 8], s[yo + 9]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_elements(qw, qx, qy, qz)  # body -> NED
-    wx, wy, wz = y[10], y[11], y[12]
+    wx, wy, wz = s[yo + 10], s[yo + 11], s[yo + 12]
     m = p[P_MASS]
     cx, cy, cz = p[P_CM], p[P_CM + 1], p[P_CM + 2]
 
@@ -305,9 +322,9 @@ def mechanical_derivative(
     mz = cx * mgy - cy * mgx
 
     # body drag from the air-relative velocity
-    vax = y[3] - p[P_WIND]
-    vay = y[4] - p[P_WIND + 1]
-    vaz = y[5] - p[P_WIND + 2]
+    vax = s[yo + 3] - p[P_WIND]
+    vay = s[yo + 4] - p[P_WIND + 1]
+    vaz = s[yo + 5] - p[P_WIND + 2]
     vbx = r00 * vax + r10 * vay + r20 * vaz
     vby = r01 * vax + r11 * vay + r21 * vaz
     vbz = r02 * vax + r12 * vay + r22 * vaz
@@ -321,11 +338,11 @@ def mechanical_derivative(
     b = p[P_MOTOR_B]
     tc = p[P_MOTOR_TC]
     for i in range(N_ROTORS):
-        w_i = y[13 + i]
+        w_i = s[yo + 13 + i]
         if w_i < 0.0:
             w_i = 0.0
         spin = rot[i, R_SPIN]
-        w_thrust = thrust_speed[i] if use_thrust_speed else w_i
+        w_thrust = s[S_THRUST_SPEED + i] if use_thrust_speed else w_i
         thrust = rotor_thrust(w_thrust, rot[i, R_KT1], rot[i, R_KT2])
         q_aero = rotor_drag_torque(w_i, rot[i, R_KQ])
         tau_f = friction_torque(w_i, b, tc)
@@ -334,15 +351,15 @@ def mechanical_derivative(
         # r x (0, 0, -T)
         mx += py * (-thrust)
         my -= px * (-thrust)
-        tau_net = motor_torque[i] - tau_f
+        tau_net = s[S_TORQUE + i] - tau_f
         mz += spin * tau_net
         h_rotor_z += -spin * rot[i, R_J] * w_i
-        dw = (motor_torque[i] - tau_f - q_aero) / rot[i, R_J]
+        dw = (s[S_TORQUE + i] - tau_f - q_aero) / rot[i, R_J]
         if w_i <= 0.0 and dw < 0.0:
             dw = 0.0
-        dy[13 + i] = dw
-        power[i] = tau_f * w_i
-        power[N_ROTORS + i] = q_aero * w_i
+        s[dyo + 13 + i] = dw
+        s[po + i] = tau_f * w_i
+        s[po + N_ROTORS + i] = q_aero * w_i
     # - w x (0, 0, h_z)
     mx -= wy * h_rotor_z
     my += wx * h_rotor_z
@@ -370,19 +387,19 @@ def mechanical_derivative(
     alx = _minv_row(p, P_MINV + 18, rhs0, rhs1, rhs2, rhs3, rhs4, rhs5)
     aly = _minv_row(p, P_MINV + 24, rhs0, rhs1, rhs2, rhs3, rhs4, rhs5)
     alz = _minv_row(p, P_MINV + 30, rhs0, rhs1, rhs2, rhs3, rhs4, rhs5)
-    dy[0] = y[3]
-    dy[1] = y[4]
-    dy[2] = y[5]
-    dy[3] = r00 * abx + r01 * aby + r02 * abz
-    dy[4] = r10 * abx + r11 * aby + r12 * abz
-    dy[5] = r20 * abx + r21 * aby + r22 * abz
-    dy[6] = 0.5 * (-qx * wx - qy * wy - qz * wz)
-    dy[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
-    dy[8] = 0.5 * (qw * wy + qz * wx - qx * wz)
-    dy[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
-    dy[10] = alx
-    dy[11] = aly
-    dy[12] = alz
+    s[dyo + 0] = s[yo + 3]
+    s[dyo + 1] = s[yo + 4]
+    s[dyo + 2] = s[yo + 5]
+    s[dyo + 3] = r00 * abx + r01 * aby + r02 * abz
+    s[dyo + 4] = r10 * abx + r11 * aby + r12 * abz
+    s[dyo + 5] = r20 * abx + r21 * aby + r22 * abz
+    s[dyo + 6] = 0.5 * (-qx * wx - qy * wy - qz * wz)
+    s[dyo + 7] = 0.5 * (qw * wx + qy * wz - qz * wy)
+    s[dyo + 8] = 0.5 * (qw * wy + qz * wx - qx * wz)
+    s[dyo + 9] = 0.5 * (qw * wz + qx * wy - qy * wx)
+    s[dyo + 10] = alx
+    s[dyo + 11] = aly
+    s[dyo + 12] = alz
 
 
 @njit
@@ -439,13 +456,14 @@ def _implicit_bus(
     g_conv: float,
     i_src: float,
     dts: float,
-    decay: np.ndarray,
+    s: np.ndarray,
 ) -> float:
     """The bus voltage [V] with every ESC's input current linear in it, solved at once.
 
     Over the substep the winding current of motor k averages ``i = g (d V - e_k) / R + f i0``
     (the exact RL solution: ``f = tau / dt (1 - exp(-dt / tau))``, ``g = 1 - f``, with the
-    ``exp(-dt / tau)`` of each motor in ``decay``, the one ``rl_exact_step_decay`` uses), so the ESC draws
+    ``exp(-dt / tau)`` of each motor at ``S_DECAY`` in the scratch ``s``, the one
+    ``rl_exact_step_decay`` uses), so the ESC draws
     ``d i / eta``: a current ``a`` plus a conductance ``b`` on the bus, which ``bus_voltage`` solves
     exactly with the converter's load. With the speed controller (V_ref) the motor voltage is
     ``throttle V_ref`` whatever the bus: the ESC draws a constant power. The duty is the one at the
@@ -463,7 +481,7 @@ def _implicit_bus(
             continue
         r_mk = p[P_MOTOR_R] * (1.0 + aux[A_RM_DEV + k])
         tau = p[P_MOTOR_L] / r_mk
-        f = tau / dts * (1.0 - decay[k]) if tau > 0.0 else 0.0
+        f = tau / dts * (1.0 - s[S_DECAY + k]) if tau > 0.0 else 0.0
         g = 1.0 - f
         emf_m = 0.0
         if motor_model == MOTOR_DC:
@@ -511,16 +529,15 @@ def _electrical_step(
     ocv_v: np.ndarray,
     t_s: float,
     dt: float,
-    motor_torque: np.ndarray,
-    thrust_speed: np.ndarray,
-    decay: np.ndarray,
+    s: np.ndarray,
 ) -> None:
     """Advance bus, battery, ESCs, motor currents and converter over one physics step ``dt`` [s].
 
-    Writes the step-average electromagnetic torque of each motor into ``motor_torque`` and, for
-    the locked-shaft motor, its virtual thrust speed into ``thrust_speed``. ``decay`` (10) holds
-    each winding's ``exp(-dt / tau)`` over a substep, then the R, L and substep it was computed
-    for: it is kept from step to step while they are the same (the same inputs, the same bits).
+    Writes into the scratch ``s`` (see SCRATCH_SIZE) the step-average electromagnetic torque of
+    each motor at ``S_TORQUE`` and, for the locked-shaft motor, its virtual thrust speed at
+    ``S_THRUST_SPEED``. ``S_DECAY`` (10) holds each winding's ``exp(-dt / tau)`` over a substep,
+    then the R, L and substep it was computed for: it is kept from step to step while they are the
+    same (the same inputs, the same bits).
     """
     motor_model = int(p[P_MOTOR_MODEL])
     battery_model = int(p[P_BAT_MODEL])
@@ -566,14 +583,14 @@ def _electrical_step(
     # each winding's exp(-dts / tau) for the implicit bus and the RL step alike, recomputed only
     # when R (the thermal update's R(T)), L or the substep changed: exactly the value it would be
     if motor_model != MOTOR_IDEAL:
-        same_l_dt = decay[8] == l_m and decay[9] == dts
+        same_l_dt = s[S_DECAY + 8] == l_m and s[S_DECAY + 9] == dts
         for k in range(N_ROTORS):
             r_mk = r_m * (1.0 + aux[A_RM_DEV + k])
-            if not (same_l_dt and decay[4 + k] == r_mk):
-                decay[k] = rl_decay(r_mk, l_m, dts)
-                decay[4 + k] = r_mk
-        decay[8] = l_m
-        decay[9] = dts
+            if not (same_l_dt and s[S_DECAY + 4 + k] == r_mk):
+                s[S_DECAY + k] = rl_decay(r_mk, l_m, dts)
+                s[S_DECAY + 4 + k] = r_mk
+        s[S_DECAY + 8] = l_m
+        s[S_DECAY + 9] = dts
 
     v_bus = aux[A_VBUS]
     v_min_step = 1e30
@@ -581,8 +598,8 @@ def _electrical_step(
     i_bat_mean = 0.0
     ocv_mean = 0.0
     for k in range(N_ROTORS):
-        motor_torque[k] = 0.0
-        thrust_speed[k] = 0.0
+        s[S_TORQUE + k] = 0.0
+        s[S_THRUST_SPEED + k] = 0.0
         aux[A_VMOT + k] = 0.0
         aux[A_IESC + k] = 0.0
         aux[A_IMOT + k] = 0.0
@@ -642,7 +659,7 @@ def _electrical_step(
         )
         v_duty = v_bus  # the bus voltage the ESCs set their duty at (implicit: the one of the solve)
         if implicit:
-            v_bus = _implicit_bus(x, aux, p, v_bus, emf, r_series, p_conv, g_conv, i_src, dts, decay)
+            v_bus = _implicit_bus(x, aux, p, v_bus, emf, r_series, p_conv, g_conv, i_src, dts, s)
             if not implicit_bus and _diode_clamp(x, aux, p, v_duty, v_bus):
                 # a winding whose current would reverse runs into the bridge's diodes: the current
                 # stops at 0 and is no longer linear in the bus; the healthy vehicle keeps the
@@ -686,7 +703,7 @@ def _electrical_step(
                 i_mean = 0.0
                 i_sq = 0.0
                 x[X_E_SHAFT + k] += p_out * dts
-                motor_torque[k] += tau * dts / dt
+                s[S_TORQUE + k] += tau * dts / dt
             else:
                 # the magnets at the case temperature, and a demagnetised motor's flux loss (k_t = k_e)
                 ke_k = ke * (1.0 + aux[A_KE_DEV + k]) * (1.0 - p[P_MOT_FLUX_LOSS + k])
@@ -695,11 +712,11 @@ def _electrical_step(
                 r_mk = r_m * (1.0 + aux[A_RM_DEV + k])  # the copper winding at its temperature
                 if d <= 0.0:
                     # bridge off: the winding is open once the current has decayed through the diodes
-                    i1, i_mean, i_sq = rl_exact_step_decay(i0, -emf_m, r_mk, l_m, dts, decay[k])
+                    i1, i_mean, i_sq = rl_exact_step_decay(i0, -emf_m, r_mk, l_m, dts, s[S_DECAY + k])
                     p_out = 0.0
                     v_m = 0.0
                 else:
-                    i1, i_mean, i_sq = rl_exact_step_decay(i0, v_m - emf_m, r_mk, l_m, dts, decay[k])
+                    i1, i_mean, i_sq = rl_exact_step_decay(i0, v_m - emf_m, r_mk, l_m, dts, s[S_DECAY + k])
                     p_out = v_m * i_mean
                 if mosfet_esc:
                     # the PWM ripple the averaged current hides: dI^2 / 12 more mean square, heating
@@ -710,9 +727,9 @@ def _electrical_step(
                 x[X_CURRENT + k] = i1
                 x[X_E_COPPER + k] += r_mk * i_sq
                 x[X_E_SHAFT + k] += emf_m * i_mean * dts
-                motor_torque[k] += ke_k * i_mean * dts / dt
+                s[S_TORQUE + k] += ke_k * i_mean * dts / dt
                 if motor_model == MOTOR_DC_LOCKED:
-                    thrust_speed[k] += v_m / ke_k * dts / dt
+                    s[S_THRUST_SPEED + k] += v_m / ke_k * dts / dt
             if mosfet_esc:
                 p_in = esc_bus_power(p, aux, k, p_out, v_bus, d, i_mean, i_sq / dts)
             else:
@@ -855,60 +872,51 @@ def physics_step(
     scratch: np.ndarray,
 ) -> None:
     """Advance the coupled system by one physics step ``dt`` [s] starting at time ``t_s`` [s]."""
-    # every buffer is a view into ``scratch`` (see SCRATCH_SIZE): nothing is allocated per step
-    motor_torque = scratch[0:4]
-    thrust_speed = scratch[4:8]
-    decay = scratch[8:18]
-    _electrical_step(x, aux, p, rot, ocv_soc, ocv_v, t_s, dt, motor_torque, thrust_speed, decay)
+    # every buffer is a stretch of ``scratch`` (see SCRATCH_SIZE), addressed by its offset:
+    # nothing is allocated per step, and no view of it is made either (each is a counted reference)
+    s = scratch
+    _electrical_step(x, aux, p, rot, ocv_soc, ocv_v, t_s, dt, s)
     use_thrust_speed = int(p[P_MOTOR_MODEL]) == MOTOR_DC_LOCKED
 
-    # RK4 on the mechanical sub-state, with friction and aero power integrated alongside
-    o = 18
-    y0 = scratch[o : o + N_MECH]
-    k1 = scratch[o + N_MECH : o + 2 * N_MECH]
-    k2 = scratch[o + 2 * N_MECH : o + 3 * N_MECH]
-    k3 = scratch[o + 3 * N_MECH : o + 4 * N_MECH]
-    k4 = scratch[o + 4 * N_MECH : o + 5 * N_MECH]
-    yt = scratch[o + 5 * N_MECH : o + 6 * N_MECH]
-    o += 6 * N_MECH
-    p1 = scratch[o : o + N_MECH_POWER]
-    p2 = scratch[o + N_MECH_POWER : o + 2 * N_MECH_POWER]
-    p3 = scratch[o + 2 * N_MECH_POWER : o + 3 * N_MECH_POWER]
-    p4 = scratch[o + 3 * N_MECH_POWER : o + 4 * N_MECH_POWER]
+    # RK4 on the mechanical sub-state, with friction and aero power integrated alongside; the
+    # stages in a loop, so the one call site compiles one mechanical_derivative (offsets written
+    # as module constants at four call sites were typed as literals: four copies to compile)
+    y0, k1, k2, k3, k4, yt = S_Y0, S_K1, S_K2, S_K3, S_K4, S_YT
+    p1, p2, p3, p4 = S_P1, S_P2, S_P3, S_P4
     for j in range(N_MECH):
-        y0[j] = x[j]
-    mechanical_derivative(y0, p, rot, motor_torque, thrust_speed, use_thrust_speed, k1, p1)
+        s[y0 + j] = x[j]
+        s[yt + j] = x[j]
+    for stage in range(4):
+        if stage > 0:
+            h = dt if stage == 3 else 0.5 * dt  # the trial state of stages 2, 3 (dt / 2) and 4 (dt)
+            k_prev = k1 + (stage - 1) * N_MECH
+            for j in range(N_MECH):
+                s[yt + j] = s[y0 + j] + h * s[k_prev + j]
+        mechanical_derivative(s, yt, p, rot, use_thrust_speed, k1 + stage * N_MECH, p1 + stage * N_MECH_POWER)
     for j in range(N_MECH):
-        yt[j] = y0[j] + 0.5 * dt * k1[j]
-    mechanical_derivative(yt, p, rot, motor_torque, thrust_speed, use_thrust_speed, k2, p2)
-    for j in range(N_MECH):
-        yt[j] = y0[j] + 0.5 * dt * k2[j]
-    mechanical_derivative(yt, p, rot, motor_torque, thrust_speed, use_thrust_speed, k3, p3)
-    for j in range(N_MECH):
-        yt[j] = y0[j] + dt * k3[j]
-    mechanical_derivative(yt, p, rot, motor_torque, thrust_speed, use_thrust_speed, k4, p4)
-    for j in range(N_MECH):
-        x[j] = y0[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        x[j] = s[y0 + j] + dt / 6.0 * (s[k1 + j] + 2.0 * s[k2 + j] + 2.0 * s[k3 + j] + s[k4 + j])
     for k in range(N_ROTORS):
-        x[X_E_FRICTION + k] += dt / 6.0 * (p1[k] + 2.0 * p2[k] + 2.0 * p3[k] + p4[k])
-        x[X_E_AERO + k] += (
-            dt / 6.0 * (p1[N_ROTORS + k] + 2.0 * p2[N_ROTORS + k] + 2.0 * p3[N_ROTORS + k] + p4[N_ROTORS + k])
-        )
+        x[X_E_FRICTION + k] += dt / 6.0 * (s[p1 + k] + 2.0 * s[p2 + k] + 2.0 * s[p3 + k] + s[p4 + k])
+        f = N_ROTORS + k
+        x[X_E_AERO + k] += dt / 6.0 * (s[p1 + f] + 2.0 * s[p2 + f] + 2.0 * s[p3 + f] + s[p4 + f])
         if x[X_ROTOR + k] < 0.0:
             x[X_ROTOR + k] = 0.0
 
-    # keep the attitude a unit quaternion
-    qn = math.sqrt(x[X_QUAT] ** 2 + x[X_QUAT + 1] ** 2 + x[X_QUAT + 2] ** 2 + x[X_QUAT + 3] ** 2)
+    # keep the attitude a unit quaternion (squares as products: numba compiles ``q ** 2`` to a
+    # call of libm's pow, which was a fifth of the step; both are the correctly rounded square)
+    qw, qx, qy, qz = x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3]
+    qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     for j in range(4):
         x[X_QUAT + j] /= qn
 
-    if p[P_CONTACT] > 0.5:
-        resolve_ground_contact(x, aux, y0, dt)
+    # (airborne and already marked so, the contact has nothing to do: skip the call and its view)
+    if p[P_CONTACT] > 0.5 and not (x[X_POS + 2] < 0.0 and aux[A_ON_GROUND] == 0.0):
+        resolve_ground_contact(x, aux, s[y0 : y0 + N_MECH], dt)
 
     for j in range(3):
-        aux[A_ACC + j] = (x[X_VEL + j] - y0[X_VEL + j]) / dt
+        aux[A_ACC + j] = (x[X_VEL + j] - s[y0 + X_VEL + j]) / dt
     for k in range(N_ROTORS):
-        w_t = thrust_speed[k] if use_thrust_speed else x[X_ROTOR + k]
+        w_t = s[S_THRUST_SPEED + k] if use_thrust_speed else x[X_ROTOR + k]
         aux[A_THRUST + k] = rotor_thrust(w_t, rot[k, R_KT1], rot[k, R_KT2])
     if -x[X_POS + 2] > aux[A_ALT_MAX]:
         aux[A_ALT_MAX] = -x[X_POS + 2]
