@@ -28,6 +28,12 @@ def esc_duty(
 
 
 @njit
+def throttle_law_is_linear(exponent: float) -> bool:
+    """Whether :func:`throttle_law` of ``exponent`` [-] is the identity (1, or <= 0: unset)."""
+    return exponent == 1.0 or exponent <= 0.0
+
+
+@njit
 def throttle_law(throttle: float, exponent: float) -> float:
     """The speed controller's command curve [0..1]: ``throttle ** exponent``.
 
@@ -36,7 +42,7 @@ def throttle_law(throttle: float, exponent: float) -> float:
     is a nonlinear function of the command; PX4's ``THR_MDL_FAC`` compensates the same curvature of
     real ESC/motor/propeller sets (thrust = (1 - f) u + f u^2).
     """
-    if exponent == 1.0 or exponent <= 0.0 or throttle <= 0.0:  # <= 0: unset, the linear law
+    if throttle_law_is_linear(exponent) or throttle <= 0.0:
         return throttle
     return throttle**exponent
 

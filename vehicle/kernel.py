@@ -42,6 +42,7 @@ from powertrain.esc import (
     mosfet_resistance_factor,
     pwm_ripple_peak_to_peak,
     throttle_law,
+    throttle_law_is_linear,
     triangle_ripple_mean_square,
 )
 from powertrain.motor import friction_torque, ideal_motor_torque, rl_decay, rl_exact_step_decay
@@ -241,12 +242,20 @@ N_MECH = 17
 # powers integrated alongside it: friction (4) and aerodynamic shaft work (4)
 N_MECH_POWER = 2 * N_ROTORS
 # work buffer of one physics step, by offset: motor torques (4) and thrust speeds (4), the
-# windings' decay factors and what they were computed for (10), RK4 start, stages and trial state
-# (6 x 17), stage powers (4 x 8)
+# windings' decay factors and what they were computed for (10), six per-motor quantities (6 x 4),
+# RK4 start, stages and trial state (6 x 17), stage powers (4 x 8)
 S_TORQUE = 0
 S_THRUST_SPEED = 4
 S_DECAY = 8
-S_Y0 = 18
+# per motor over the step: the ESC command, winding R, k_e, back-EMF; the substep-mean share of
+# the start current (kept with the decay factors); the duty of the substep
+S_COMMAND = 18
+S_RM = S_COMMAND + N_ROTORS
+S_KE = S_RM + N_ROTORS
+S_EMF = S_KE + N_ROTORS
+S_RL_MEAN = S_EMF + N_ROTORS
+S_DUTY = S_RL_MEAN + N_ROTORS
+S_Y0 = S_DUTY + N_ROTORS
 S_K1 = S_Y0 + N_MECH
 S_K2 = S_K1 + N_MECH
 S_K3 = S_K2 + N_MECH
@@ -461,32 +470,27 @@ def _implicit_bus(
     """The bus voltage [V] with every ESC's input current linear in it, solved at once.
 
     Over the substep the winding current of motor k averages ``i = g (d V - e_k) / R + f i0``
-    (the exact RL solution: ``f = tau / dt (1 - exp(-dt / tau))``, ``g = 1 - f``, with the
-    ``exp(-dt / tau)`` of each motor at ``S_DECAY`` in the scratch ``s``, the one
-    ``rl_exact_step_decay`` uses), so the ESC draws
+    (the exact RL solution: ``f = tau / dt (1 - exp(-dt / tau))`` at ``S_RL_MEAN`` in the scratch
+    ``s``, from the ``exp(-dt / tau)`` that ``rl_exact_step_decay`` uses; ``g = 1 - f``; the duty,
+    R and back-EMF of each motor at ``S_DUTY``, ``S_RM`` and ``S_EMF``), so the ESC draws
     ``d i / eta``: a current ``a`` plus a conductance ``b`` on the bus, which ``bus_voltage`` solves
     exactly with the converter's load. With the speed controller (V_ref) the motor voltage is
     ``throttle V_ref`` whatever the bus: the ESC draws a constant power. The duty is the one at the
-    previous bus voltage (it only depends on it through V_ref and the brown-out threshold).
+    previous bus voltage ``v_bus`` [V] (it only depends on it through V_ref and the brown-out
+    threshold).
     """
-    motor_model = int(p[P_MOTOR_MODEL])
     eta = p[P_ESC_ETA]
     a_cur = 0.0
     b_cond = 0.0
     p_cp = 0.0
     for k in range(N_ROTORS):
-        command = throttle_law(aux[A_THROTTLE + k], p[P_ESC_GAMMA])
-        d = esc_duty(command, v_bus, p[P_ESC_VREF], p[P_ARMED], p[P_ESC_VMIN])
+        d = s[S_DUTY + k]
         if d <= 0.0 or aux[A_ESC_DROP_T + k] > 0.0:
             continue
-        r_mk = p[P_MOTOR_R] * (1.0 + aux[A_RM_DEV + k])
-        tau = p[P_MOTOR_L] / r_mk
-        f = tau / dts * (1.0 - s[S_DECAY + k]) if tau > 0.0 else 0.0
+        r_mk = s[S_RM + k]
+        f = s[S_RL_MEAN + k]
         g = 1.0 - f
-        emf_m = 0.0
-        if motor_model == MOTOR_DC:
-            ke_k = p[P_MOTOR_KE] * (1.0 + aux[A_KE_DEV + k]) * (1.0 - p[P_MOT_FLUX_LOSS + k])
-            emf_m = ke_k * x[X_ROTOR + k]
+        emf_m = s[S_EMF + k]
         i0 = x[X_CURRENT + k]
         if p[P_ESC_VREF] > 0.0:
             v_m = d * v_bus
@@ -501,20 +505,15 @@ def _implicit_bus(
 
 
 @njit
-def _diode_clamp(x: np.ndarray, aux: np.ndarray, p: np.ndarray, v_duty: float, v_bus: float) -> bool:
+def _diode_clamp(aux: np.ndarray, s: np.ndarray, v_bus: float) -> bool:
     """Whether a driven motor's winding sees a negative drive ``d V - e`` at bus ``v_bus`` [V]
-    (duty set at ``v_duty`` [V]): its current then decays towards 0, where the diodes stop it."""
-    motor_model = int(p[P_MOTOR_MODEL])
+    (duty and back-EMF at ``S_DUTY`` and ``S_EMF`` in the scratch ``s``): its current then decays
+    towards 0, where the diodes stop it."""
     for k in range(N_ROTORS):
-        command = throttle_law(aux[A_THROTTLE + k], p[P_ESC_GAMMA])
-        d = esc_duty(command, v_duty, p[P_ESC_VREF], p[P_ARMED], p[P_ESC_VMIN])
+        d = s[S_DUTY + k]
         if d <= 0.0 or aux[A_ESC_DROP_T + k] > 0.0:
             continue
-        emf_m = 0.0
-        if motor_model == MOTOR_DC:
-            ke_k = p[P_MOTOR_KE] * (1.0 + aux[A_KE_DEV + k]) * (1.0 - p[P_MOT_FLUX_LOSS + k])
-            emf_m = ke_k * x[X_ROTOR + k]
-        if d * v_bus - emf_m < 0.0:
+        if d * v_bus - s[S_EMF + k] < 0.0:
             return True
     return False
 
@@ -582,6 +581,7 @@ def _electrical_step(
     dts = dt / n_sub
     # each winding's exp(-dts / tau) for the implicit bus and the RL step alike, recomputed only
     # when R (the thermal update's R(T)), L or the substep changed: exactly the value it would be
+    # (and the implicit bus's share f of the start current in the substep-mean current)
     if motor_model != MOTOR_IDEAL:
         same_l_dt = s[S_DECAY + 8] == l_m and s[S_DECAY + 9] == dts
         for k in range(N_ROTORS):
@@ -589,8 +589,25 @@ def _electrical_step(
             if not (same_l_dt and s[S_DECAY + 4 + k] == r_mk):
                 s[S_DECAY + k] = rl_decay(r_mk, l_m, dts)
                 s[S_DECAY + 4 + k] = r_mk
+                tau = l_m / r_mk
+                s[S_RL_MEAN + k] = tau / dts * (1.0 - s[S_DECAY + k]) if tau > 0.0 else 0.0
         s[S_DECAY + 8] = l_m
         s[S_DECAY + 9] = dts
+    # what holds for each motor over the whole step, computed once for the bus solve, the diode
+    # check and the motor update alike: the command through the ESC's curve (the linear law
+    # apart: numba's if-converted throttle_law called pow even for gamma = 1, 12 calls a step),
+    # the winding's R at its temperature, k_e at the magnets' and the back-EMF at the start speed
+    if throttle_law_is_linear(gamma):
+        for k in range(N_ROTORS):
+            s[S_COMMAND + k] = aux[A_THROTTLE + k]
+    else:
+        for k in range(N_ROTORS):
+            s[S_COMMAND + k] = throttle_law(aux[A_THROTTLE + k], gamma)
+    for k in range(N_ROTORS):
+        s[S_RM + k] = r_m * (1.0 + aux[A_RM_DEV + k])
+        ke_k = ke * (1.0 + aux[A_KE_DEV + k]) * (1.0 - p[P_MOT_FLUX_LOSS + k])
+        s[S_KE + k] = ke_k
+        s[S_EMF + k] = ke_k * x[X_ROTOR + k] if motor_model == MOTOR_DC else 0.0
 
     v_bus = aux[A_VBUS]
     v_min_step = 1e30
@@ -659,8 +676,10 @@ def _electrical_step(
         )
         v_duty = v_bus  # the bus voltage the ESCs set their duty at (implicit: the one of the solve)
         if implicit:
+            for k in range(N_ROTORS):
+                s[S_DUTY + k] = esc_duty(s[S_COMMAND + k], v_duty, v_ref, armed, v_min_esc)
             v_bus = _implicit_bus(x, aux, p, v_bus, emf, r_series, p_conv, g_conv, i_src, dts, s)
-            if not implicit_bus and _diode_clamp(x, aux, p, v_duty, v_bus):
+            if not implicit_bus and _diode_clamp(aux, s, v_bus):
                 # a winding whose current would reverse runs into the bridge's diodes: the current
                 # stops at 0 and is no longer linear in the bus; the healthy vehicle keeps the
                 # fixed point there (a throttle step down: the pack barely loaded)
@@ -669,7 +688,7 @@ def _electrical_step(
         for _it in range(0 if implicit else 2):
             p_esc_total = 0.0
             for k in range(N_ROTORS):
-                d = esc_duty(throttle_law(aux[A_THROTTLE + k], gamma), v_bus, v_ref, armed, v_min_esc)
+                d = esc_duty(s[S_COMMAND + k], v_bus, v_ref, armed, v_min_esc)
                 i_k = 0.0
                 if aux[A_ESC_DROP_T + k] > 0.0:
                     d = 0.0  # the ESC is rebooting after a brown-out of its supply
@@ -691,8 +710,10 @@ def _electrical_step(
         p_esc_total = 0.0
         if not implicit:
             v_duty = v_bus
+            for k in range(N_ROTORS):
+                s[S_DUTY + k] = esc_duty(s[S_COMMAND + k], v_duty, v_ref, armed, v_min_esc)
         for k in range(N_ROTORS):
-            d = esc_duty(throttle_law(aux[A_THROTTLE + k], gamma), v_duty, v_ref, armed, v_min_esc)
+            d = s[S_DUTY + k]
             if aux[A_ESC_DROP_T + k] > 0.0:
                 d = 0.0
             v_m = d * v_bus
@@ -706,10 +727,10 @@ def _electrical_step(
                 s[S_TORQUE + k] += tau * dts / dt
             else:
                 # the magnets at the case temperature, and a demagnetised motor's flux loss (k_t = k_e)
-                ke_k = ke * (1.0 + aux[A_KE_DEV + k]) * (1.0 - p[P_MOT_FLUX_LOSS + k])
-                emf_m = ke_k * w if motor_model == MOTOR_DC else 0.0
+                ke_k = s[S_KE + k]
+                emf_m = s[S_EMF + k]
                 i0 = x[X_CURRENT + k]
-                r_mk = r_m * (1.0 + aux[A_RM_DEV + k])  # the copper winding at its temperature
+                r_mk = s[S_RM + k]  # the copper winding at its temperature
                 if d <= 0.0:
                     # bridge off: the winding is open once the current has decayed through the diodes
                     i1, i_mean, i_sq = rl_exact_step_decay(i0, -emf_m, r_mk, l_m, dts, s[S_DECAY + k])
