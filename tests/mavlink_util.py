@@ -5,9 +5,13 @@ from __future__ import annotations
 import asyncio
 import os
 import random
+import shutil
+import signal
 import socket
+import subprocess
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 
@@ -18,7 +22,8 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def _bindable(kind: int, port: int) -> bool:
+def port_free(kind: int, port: int) -> bool:
+    """True when ``port`` (``kind``: socket.SOCK_STREAM or SOCK_DGRAM) on 127.0.0.1 can be bound now."""
     with socket.socket(socket.AF_INET, kind) as s:
         try:
             s.bind(("127.0.0.1", port))
@@ -40,8 +45,8 @@ def px4_instance(count: int = 1) -> int:
     low = 40 + (worker % workers) * width
     for _ in range(100):
         n = low + random.randrange(width - count + 1)
-        if all(_bindable(socket.SOCK_STREAM, 4560 + n + i) and _bindable(socket.SOCK_DGRAM, 14280 + n + i)
-               and _bindable(socket.SOCK_DGRAM, 14030 + n + i) for i in range(count)):  # fmt: skip
+        if all(port_free(socket.SOCK_STREAM, 4560 + n + i) and port_free(socket.SOCK_DGRAM, 14280 + n + i)
+               and port_free(socket.SOCK_DGRAM, 14030 + n + i) for i in range(count)):  # fmt: skip
             return n
     raise RuntimeError(f"no free PX4 instance in {low}..{low + width - 1}")
 
@@ -82,6 +87,53 @@ def free_tcp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def poll_until(
+    fn: Callable[[], Any],
+    cond: Callable[[Any], bool],
+    timeout: float,
+    what: str,
+    every: Callable[[Any], None] | None = None,
+    period: float = 0.05,
+) -> Any:
+    """Poll ``fn()`` (a native MAVSDK getter returning the latest value) every ``period`` [s] until
+    ``cond`` holds and return that value; ``every(value)`` sees each poll. AssertionError naming
+    ``what`` and the last value after ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    last = None
+    while time.monotonic() < deadline:
+        last = fn()
+        if every is not None:
+            every(last)
+        if cond(last):
+            return last
+        time.sleep(period)
+    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}; last value {last}")
+
+
+def stop_px4_and_simulator(
+    px4: subprocess.Popen | None, sim: subprocess.Popen, work: Path
+) -> tuple[str, str, str]:
+    """End a PX4 SITL process (SIGTERM, killed after 20 s) and then the simulator (SIGINT, as Ctrl-C:
+    its logs flushed; killed after 30 s); remove PX4's working folder ``work``. Returns the
+    simulator's stdout and stderr and the tail-able text of ``work``/px4.log ("" when absent)."""
+    if px4 is not None:
+        px4.terminate()
+        try:
+            px4.wait(20)
+        except subprocess.TimeoutExpired:
+            px4.kill()
+    sim.send_signal(signal.SIGINT)
+    try:
+        sim_out, sim_err = sim.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        sim.kill()
+        sim_out, sim_err = sim.communicate()
+    log = work / "px4.log"
+    px4_log = log.read_text(errors="replace") if log.exists() else ""
+    shutil.rmtree(work, ignore_errors=True)
+    return sim_out, sim_err, px4_log
 
 
 async def until(agen: Any, cond: Callable[[Any], bool], timeout: float) -> Any:

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import os
 import random
-import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -23,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+from mavlink_util import port_free, stop_px4_and_simulator
 
 from sitl.cli import build_parser
 
@@ -95,15 +94,6 @@ def test_no_script_here_builds_px4():
     assert not [p for p in (ROOT / "docker").iterdir() if "build" in p.name.lower()]
 
 
-def _free(kind: int, port: int) -> bool:
-    with socket.socket(socket.AF_INET, kind) as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
-
-
 @pytest.mark.px4
 @pytest.mark.timeout(900)
 @pytest.mark.skipif(
@@ -125,7 +115,7 @@ def test_the_three_commands_fly_the_example_mission_outside_docker(services):
             14380 + inst,
             18570 + inst,
         ]
-        if _free(socket.SOCK_STREAM, 4560 + inst) and all(_free(socket.SOCK_DGRAM, p) for p in udp):
+        if port_free(socket.SOCK_STREAM, 4560 + inst) and all(port_free(socket.SOCK_DGRAM, p) for p in udp):
             break
     else:
         pytest.skip("no PX4 instance 2..9 with free ports")
@@ -150,7 +140,7 @@ def test_the_three_commands_fly_the_example_mission_outside_docker(services):
     px4 = mission = None
     try:
         deadline = time.monotonic() + 60
-        while _free(socket.SOCK_STREAM, 4560 + inst):
+        while port_free(socket.SOCK_STREAM, 4560 + inst):
             assert sim.poll() is None, sim.communicate()[1]
             assert time.monotonic() < deadline, "simulator did not listen within 60 s"
             time.sleep(0.2)
@@ -170,20 +160,7 @@ def test_the_three_commands_fly_the_example_mission_outside_docker(services):
             timeout=600,
         )
     finally:
-        if px4 is not None:
-            px4.terminate()
-            try:
-                px4.wait(20)
-            except subprocess.TimeoutExpired:
-                px4.kill()
-        sim.send_signal(signal.SIGINT)
-        try:
-            _, sim_err = sim.communicate(timeout=30)
-        except subprocess.TimeoutExpired:
-            sim.kill()
-            _, sim_err = sim.communicate()
-        px4_log = (work / "px4.log").read_text(errors="replace") if (work / "px4.log").exists() else ""
-        shutil.rmtree(work, ignore_errors=True)
+        _, sim_err, px4_log = stop_px4_and_simulator(px4, sim, work)
         print(f"PX4 instance {inst}; mission runner:\n" + (mission.stdout[-2000:] if mission else ""))
         print("simulator log:\n" + sim_err[-2000:])
         print("PX4 log (tail):\n" + px4_log[-2000:])

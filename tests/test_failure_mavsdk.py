@@ -17,29 +17,13 @@ parameter subscriptions). The classic API's mavsdk_server creates the plugin at 
 from __future__ import annotations
 
 import asyncio
-import socket
 import threading
 import time
 
 import pytest
-from mavlink_util import free_udp_port
+from mavlink_util import free_tcp_port, free_udp_port, poll_until, until
 
 from sitl.run_loop import ServedVehicle
-
-
-def _free_tcp() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-async def _until(agen, cond, timeout: float):
-    async def run():
-        async for x in agen:
-            if cond(x):
-                return x
-
-    return await asyncio.wait_for(run(), timeout)
 
 
 async def _grpc_flow(udp_port: int, grpc_port: int) -> dict:
@@ -48,18 +32,18 @@ async def _grpc_flow(udp_port: int, grpc_port: int) -> dict:
 
     drone = mavsdk_grpc.System(port=grpc_port)
     await asyncio.wait_for(drone.connect(system_address=f"udpin://127.0.0.1:{udp_port}"), 60)
-    await _until(drone.core.connection_state(), lambda s: s.is_connected, 60)
-    await _until(drone.telemetry.health(), lambda h: h.is_global_position_ok and h.is_home_position_ok, 60)
+    await until(drone.core.connection_state(), lambda s: s.is_connected, 60)
+    await until(drone.telemetry.health(), lambda h: h.is_global_position_ok and h.is_home_position_ok, 60)
     out: dict = {}
     await asyncio.wait_for(drone.param.set_param_int("SYS_FAILURE_EN", 1), 30)
     await asyncio.wait_for(drone.action.arm(), 30)
     await asyncio.wait_for(drone.action.set_takeoff_altitude(10.0), 30)
     await asyncio.wait_for(drone.action.takeoff(), 30)
-    await _until(drone.telemetry.position(), lambda p: p.relative_altitude_m > 8.0, 90)
+    await until(drone.telemetry.position(), lambda p: p.relative_altitude_m > 8.0, 90)
     await asyncio.wait_for(drone.failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 1), 30)
     out["injected"] = True
     # the vehicle falls: MAVSDK sees it leave the altitude
-    low = await _until(drone.telemetry.position(), lambda p: p.relative_altitude_m < 5.0, 60)
+    low = await until(drone.telemetry.position(), lambda p: p.relative_altitude_m < 5.0, 60)
     out["fell_to_m"] = low.relative_altitude_m
     return out
 
@@ -67,7 +51,7 @@ async def _grpc_flow(udp_port: int, grpc_port: int) -> dict:
 @pytest.mark.timeout(300)
 def test_mavsdk_grpc_failure_injection_example_flow():
     pytest.importorskip("mavsdk_grpc")
-    udp_port, grpc_port = free_udp_port(), _free_tcp()
+    udp_port, grpc_port = free_udp_port(), free_tcp_port()
     with ServedVehicle([f"udpout://127.0.0.1:{udp_port}"], speedup=4) as v:
         out = asyncio.run(asyncio.wait_for(_grpc_flow(udp_port, grpc_port), 240))
         failed = list(v.sim.motor_failed)
@@ -75,17 +59,6 @@ def test_mavsdk_grpc_failure_injection_example_flow():
     assert out["injected"] and failed == [True, False, False, False]
     assert out["fell_to_m"] < 5.0
     assert v.autopilot.failsafe["motor_failure"]  # the failure detector saw motor 1 stop drawing current
-
-
-def _until_sync(fn, cond, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < deadline:
-        last = fn()
-        if cond(last):
-            return last
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}; last value {last}")
 
 
 def _bounded(fn, timeout: float, what: str):
@@ -128,9 +101,9 @@ def test_mavsdk_native_failure_injection_flow():
             system = sdk.first_autopilot(60.0)
             assert system is not None
             action, param, telemetry = Action(system), Param(system), Telemetry(system)
-            _until_sync(telemetry.health_all_ok, bool, 60, "health_all_ok")
+            poll_until(telemetry.health_all_ok, bool, 60, "health_all_ok")
             early = Failure(system)  # reads SYS_FAILURE_EN = 0 now, and keeps it
-            _until_sync(lambda: v.endpoint.stats.rx_messages, lambda n: n > 0, 10, "a message")
+            poll_until(lambda: v.endpoint.stats.rx_messages, lambda n: n > 0, 10, "a message")
             time.sleep(0.5)
             _bounded(lambda: param.set_param_int("SYS_FAILURE_EN", 1), 30, "set_param_int")
             assert v.autopilot.params.get("SYS_FAILURE_EN") == 1
@@ -141,7 +114,7 @@ def test_mavsdk_native_failure_injection_flow():
             failure = Failure(system)  # made after the parameter is set: it reads 1
             _bounded(action.arm, 30, "arm")
             _bounded(action.takeoff, 30, "takeoff")
-            _until_sync(telemetry.position, lambda p: p.relative_altitude_m > 2.0, 90, "airborne")
+            poll_until(telemetry.position, lambda p: p.relative_altitude_m > 2.0, 90, "airborne")
             _bounded(lambda: failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 1), 30, "inject")
             failed = list(v.sim.motor_failed)
         finally:

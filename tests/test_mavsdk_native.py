@@ -11,8 +11,6 @@ finished, land, landed and disarmed.
 from __future__ import annotations
 
 import math
-import socket
-import time
 
 import pytest
 
@@ -20,6 +18,8 @@ mavsdk = pytest.importorskip("mavsdk")
 if not hasattr(mavsdk, "Mavsdk"):  # mavsdk < 4: the gRPC API (tests/test_mavsdk_grpc.py covers it)
     pytest.skip("needs the native mavsdk >= 4", allow_module_level=True)
 
+from mavlink_util import free_udp_port  # noqa: E402
+from mavlink_util import poll_until as until  # noqa: E402
 from mavsdk.plugins.action import Action  # noqa: E402
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
@@ -27,24 +27,6 @@ from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa:
 from sitl.run_loop import ServedVehicle  # noqa: E402
 
 SPEEDUP = 8.0
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def until(fn, cond, timeout: float, what: str):
-    """Poll ``fn()`` (a MAVSDK getter returning the latest value) until ``cond`` holds."""
-    deadline = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < deadline:
-        last = fn()
-        if cond(last):
-            return last
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}; last value {last}")
 
 
 def waypoint(lat: float, lon: float, alt: float) -> MissionItem:

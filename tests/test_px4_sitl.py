@@ -15,8 +15,6 @@ from __future__ import annotations
 import math
 import os
 import random
-import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -25,6 +23,7 @@ import time
 from pathlib import Path
 
 import pytest
+from mavlink_util import poll_until, port_free, stop_px4_and_simulator
 
 PX4_BIN = os.environ.get("PX4_BIN", "")
 pytestmark = [
@@ -37,37 +36,21 @@ pytestmark = [
 SPEED = float(os.environ.get("PX4_SPEED_FACTOR", "2"))
 
 
-def _free(kind: int, port: int) -> bool:
-    with socket.socket(socket.AF_INET, kind) as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
-
-
 def _pick_instance() -> int:
     """An instance 1..9 whose ports are all free (PX4 maps instances > 9 onto one API port)."""
     for inst in random.sample(range(1, 10), 9):
         tcp = [4560 + inst]
         udp = [14540 + inst, 14580 + inst, 14030 + inst, 14280 + inst, 18570 + inst, 13030 + inst]
-        if all(_free(socket.SOCK_STREAM, p) for p in tcp) and all(_free(socket.SOCK_DGRAM, p) for p in udp):
+        if all(port_free(socket.SOCK_STREAM, p) for p in tcp) and all(
+            port_free(socket.SOCK_DGRAM, p) for p in udp
+        ):
             return inst
     pytest.skip("no PX4 instance 1..9 with free ports")
 
 
 def until(fn, cond, timeout_s: float, what: str, every=None):
-    """Poll ``fn()`` until ``cond`` holds; ``every(value)`` is called on each poll."""
-    deadline = time.monotonic() + timeout_s
-    last = None
-    while time.monotonic() < deadline:
-        last = fn()
-        if every is not None:
-            every(last)
-        if cond(last):
-            return last
-        time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}; last value {last}")
+    """Poll ``fn()`` every 0.1 s until ``cond`` holds; ``every(value)`` is called on each poll."""
+    return poll_until(fn, cond, timeout_s, what, every, period=0.1)
 
 
 @pytest.mark.timeout(900)
@@ -96,7 +79,7 @@ def test_px4_flies_a_mavsdk_mission_with_rtl_on_this_physics():
     batteries: list = []
     try:
         deadline = time.monotonic() + 60
-        while _free(socket.SOCK_STREAM, 4560 + inst):  # the simulator listens once it is compiled
+        while port_free(socket.SOCK_STREAM, 4560 + inst):  # the simulator listens once it is compiled
             assert sim.poll() is None, sim.communicate()[1]
             assert time.monotonic() < deadline, "simulator did not listen within 60 s"
             time.sleep(0.2)
@@ -198,20 +181,7 @@ def test_px4_flies_a_mavsdk_mission_with_rtl_on_this_physics():
         finally:
             sdk.destroy()
     finally:
-        if px4 is not None:
-            px4.terminate()
-            try:
-                px4.wait(20)
-            except subprocess.TimeoutExpired:
-                px4.kill()
-        sim.send_signal(signal.SIGINT)
-        try:
-            sim_out, sim_err = sim.communicate(timeout=30)
-        except subprocess.TimeoutExpired:
-            sim.kill()
-            sim_out, sim_err = sim.communicate()
-        px4_log = (work / "px4.log").read_text(errors="replace") if (work / "px4.log").exists() else ""
-        shutil.rmtree(work, ignore_errors=True)
+        _sim_out, sim_err, px4_log = stop_px4_and_simulator(px4, sim, work)
         print(f"PX4 instance {inst}, speed factor {SPEED:g}; results: {out}")
         print("simulator log:\n" + sim_err[-3000:])
         print("PX4 log (tail):\n" + px4_log[-3000:])
