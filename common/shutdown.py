@@ -6,6 +6,10 @@ logs). Any later signal, and any signal while a :func:`final_flush` block runs (
 the JSON summary being written), is ignored with one line on stderr: a second Ctrl-C during the
 final flush used to interrupt it and lose the Parquet log. SIGKILL still ends the process at once;
 the logs are written so that it loses at most their last seconds.
+
+A signal raises where the main thread happens to be; a step that must not be cut in half (a block
+of log rows written *and* counted: cut between the two, the summary said 0 rows of a log that had
+200) runs in a :func:`deferred_stop` block, and the stop is raised when that block ends.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ class _State:
     stopping = False  # a stop signal has been taken
     flushing = 0  # final_flush blocks running (any thread)
     told = False  # the 'signal ignored' line has been written
+    deferring = 0  # deferred_stop blocks running in the main thread (where the handler raises)
+    pending = False  # a stop taken inside one, raised when the outermost one ends
     lock = threading.Lock()
 
 
@@ -41,6 +47,24 @@ def final_flush() -> Iterator[None]:
             _State.flushing -= 1
 
 
+@contextmanager
+def deferred_stop() -> Iterator[None]:
+    """A step that must end whole (written and counted): a stop signal meanwhile is taken, and its
+    KeyboardInterrupt raised when the block ends. Only the main thread defers (signals are handled
+    there); in any other thread this is a plain block."""
+    if threading.get_ident() != threading.main_thread().ident:
+        yield
+        return
+    _State.deferring += 1
+    try:
+        yield
+    finally:
+        _State.deferring -= 1
+    if _State.pending and not _State.deferring:
+        _State.pending = False
+        raise KeyboardInterrupt
+
+
 def on_stop_signal(signum: int, _frame: object) -> None:
     """The SIGINT/SIGTERM handler: stop once (KeyboardInterrupt); never interrupt a final flush."""
     if _State.stopping or _State.flushing:
@@ -55,6 +79,9 @@ def on_stop_signal(signum: int, _frame: object) -> None:
                 pass
         return
     _State.stopping = True
+    if _State.deferring:
+        _State.pending = True  # raised at the end of the deferred_stop block
+        return
     raise KeyboardInterrupt
 
 
@@ -62,3 +89,4 @@ def reset() -> None:
     """Forget a taken stop signal (tests; a program that runs again after an interrupt)."""
     _State.stopping = False
     _State.told = False
+    _State.pending = False

@@ -133,6 +133,37 @@ def test_second_signal_during_final_flush_is_ignored():
         shutdown.reset()
 
 
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_a_stop_during_a_block_write_ends_the_run_once_the_block_is_written_and_counted(tmp_path, suffix):
+    """A stop signal raises where the main thread is. Landing between a block's write and its count
+    (the test_cli_json flake under load: the summary said 0 rows of a log that had 200), the rows
+    were in the file and not in ``rows_written``; now the block ends whole and the stop follows."""
+    import numpy as np
+
+    path = tmp_path / f"f{suffix}"
+    log = ColumnarLog(path)
+    stream = log._journal_file if suffix == ".parquet" else log._file
+    flush = stream.flush
+
+    def flush_then_stop() -> None:
+        flush()  # the rows are on disk: a Ctrl-C now
+        shutdown.on_stop_signal(signal.SIGINT, None)
+
+    shutdown.reset()
+    stream.flush = flush_then_stop
+    try:
+        block = np.zeros((200, len(log.columns)))
+        block[:, 0] = np.arange(200) * 0.02
+        with pytest.raises(KeyboardInterrupt):
+            log.write_block(block)
+        assert log.rows_written == 200
+        stream.flush = flush
+        log.close()
+    finally:
+        shutdown.reset()
+    assert len(read_log(path)["time_s"]) == log.rows_written
+
+
 @pytest.mark.timeout(300)
 def test_a_burst_of_stop_signals_until_exit_still_ends_with_130_and_whole_logs(tmp_path):
     """Signals every 3 ms from the first until the process is gone: the later ones hit the log

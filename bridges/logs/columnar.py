@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from common.shutdown import final_flush
+from common.shutdown import deferred_stop, final_flush
 from powertrain.thermal import KELVIN_OFFSET
 from vehicle.layout import (
     A_FCELL_V,
@@ -300,6 +300,12 @@ class _Sampler:
             self.flush()
 
     def flush(self) -> None:
+        """The rows sampled so far to the log: taken from the block, written and counted as one
+        step (a Ctrl-C meanwhile stops the run once it is done: :func:`deferred_stop`)."""
+        with deferred_stop():
+            self._write_rows()
+
+    def _write_rows(self) -> None:
         n = self._n
         if n == 0:
             return
@@ -374,6 +380,10 @@ class ColumnarLog:
         """Append one row (values in :attr:`columns` order)."""
         if self._closed:
             raise RuntimeError(f"{self.path}: log already closed")
+        with deferred_stop():  # written and counted, or neither
+            self._write_row(row)
+
+    def _write_row(self, row: list[Any]) -> None:
         if self._parquet:
             self._buffer.append(row)
             if len(self._buffer) >= self._flush_every:
@@ -408,6 +418,10 @@ class ColumnarLog:
         """Append rows: ``block`` (n x len(columns)) floats, the ``text`` column from ``texts``."""
         if self._closed:
             raise RuntimeError(f"{self.path}: log already closed")
+        with deferred_stop():  # written and counted, or neither
+            self._write_block(block, texts)
+
+    def _write_block(self, block: np.ndarray, texts: list[str] | None) -> None:
         n = len(block)
         if self._parquet:
             cols: list[Any] = [block[:, i] for i in range(block.shape[1])]
