@@ -32,6 +32,8 @@ def _sitl(*args: str, env: dict[str, str] | None = None) -> subprocess.Popen[byt
 
 
 def _stop(proc: subprocess.Popen[bytes]) -> tuple[int, str, str]:
+    """Ctrl-C, then the exit code and output; killed after 60 s, or when the wait itself is cut short
+    (pytest-timeout): never left compiling on a core after its test."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
     try:
@@ -39,6 +41,10 @@ def _stop(proc: subprocess.Popen[bytes]) -> tuple[int, str, str]:
     except subprocess.TimeoutExpired:
         proc.kill()
         out, err = proc.communicate()
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
     return proc.returncode, out.decode(errors="replace"), err.decode(errors="replace")
 
 
