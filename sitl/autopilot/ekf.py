@@ -345,48 +345,77 @@ def _predict(e: np.ndarray, g: np.ndarray, f: np.ndarray, dt: float) -> None:
     _rotate_q(e, wx * dt, wy * dt, wz * dt)
     # error dynamics F = I + A dt:
     #   dθ' = -[w]x dθ - dbg ; dv' = -R [a]x dθ - R dba ; dp' = dv
-    fm = np.zeros((N_ERR, N_ERR))
-    for i in range(N_ERR):
-        fm[i, i] = 1.0
-    fm[0, 1], fm[0, 2] = wz * dt, -wy * dt
-    fm[1, 0], fm[1, 2] = -wz * dt, wx * dt
-    fm[2, 0], fm[2, 1] = wy * dt, -wx * dt
-    for i in range(3):
-        fm[DTH + i, DBG + i] = -dt
-        fm[DP + i, DV + i] = dt
+    # F's blocks that are not 0 or ±I dt: fa = I - [w]x dt (rows dθ, columns dθ), fva = -R [a]x dt
+    # (rows dv, columns dθ), fvb = -R dt (rows dv, columns dba)
+    fa = np.empty((3, 3))
+    fa[0, 0], fa[0, 1], fa[0, 2] = 1.0, wz * dt, -wy * dt
+    fa[1, 0], fa[1, 1], fa[1, 2] = -wz * dt, 1.0, wx * dt
+    fa[2, 0], fa[2, 1], fa[2, 2] = wy * dt, -wx * dt, 1.0
+    fva = np.empty((3, 3))
+    fvb = np.empty((3, 3))
     # R [a]x, with [a]x = [[0,-az,ay],[az,0,-ax],[-ay,ax,0]]
     for i in range(3):
         ra0 = r[i, 1] * az - r[i, 2] * ay
         ra1 = -r[i, 0] * az + r[i, 2] * ax
         ra2 = r[i, 0] * ay - r[i, 1] * ax
-        fm[DV + i, DTH] = -ra0 * dt
-        fm[DV + i, DTH + 1] = -ra1 * dt
-        fm[DV + i, DTH + 2] = -ra2 * dt
+        fva[i, 0], fva[i, 1], fva[i, 2] = -ra0 * dt, -ra1 * dt, -ra2 * dt
         for j in range(3):
-            fm[DV + i, DBA + j] = -r[i, j] * dt
+            fvb[i, j] = -r[i, j] * dt
     p = e[E_P : E_P + N_ERR * N_ERR].reshape((N_ERR, N_ERR))
-    # F P F^T, skipping the zeros of F (row i of F has few non-zeros)
-    fp = np.zeros((N_ERR, N_ERR))
-    for i in range(N_ERR):
-        for k in range(N_ERR):
-            fik = fm[i, k]
-            if fik != 0.0:
-                for j in range(N_ERR):
-                    fp[i, j] += fik * p[k, j]
+    # F P F^T on F's structure. Each element sums exactly the terms of the dense product that skips
+    # the zeros of F, in F's column order, from 0.0: the same floats as that product, at a fraction
+    # of its cost (it was a third of the estimator's time)
+    fp = np.empty((N_ERR, N_ERR))  # F P
+    mdt = -dt
+    for j in range(N_ERR):
+        for i in range(3):  # dθ rows: fa, then -dt at dbg
+            acc = 0.0
+            for k in range(3):
+                if fa[i, k] != 0.0:
+                    acc += fa[i, k] * p[DTH + k, j]
+            fp[DTH + i, j] = acc + mdt * p[DBG + i, j]
+            acc = 0.0  # dv rows: fva, 1 at dv, fvb
+            for k in range(3):
+                if fva[i, k] != 0.0:
+                    acc += fva[i, k] * p[DTH + k, j]
+            acc += p[DV + i, j]
+            for k in range(3):
+                if fvb[i, k] != 0.0:
+                    acc += fvb[i, k] * p[DBA + k, j]
+            fp[DV + i, j] = acc
+            fp[DP + i, j] = (0.0 + dt * p[DV + i, j]) + p[DP + i, j]  # dp rows: dt at dv, 1 at dp
+            fp[DBG + i, j] = 0.0 + p[DBG + i, j]
+            fp[DBA + i, j] = 0.0 + p[DBA + i, j]
     nz = E_NOISE
     qg = (e[nz + NZ_GYRO] ** 2) * dt * dt
     qa = (e[nz + NZ_ACCEL] ** 2) * dt * dt
     qbg = (e[nz + NZ_GYRO_BIAS] * dt) ** 2
     qba = (e[nz + NZ_ACCEL_BIAS] * dt) ** 2
-    for i in range(N_ERR):
-        for j in range(i, N_ERR):
-            s = 0.0
-            for k in range(N_ERR):
-                fjk = fm[j, k]
-                if fjk != 0.0:
-                    s += fp[i, k] * fjk
-            p[i, j] = s
-            p[j, i] = s
+    # (F P) F^T: element (i, j) from row j of F, the upper triangle, mirrored
+    for j in range(N_ERR):
+        blk, jj = j // 3, j % 3
+        for i in range(j + 1):
+            acc = 0.0
+            if blk == 0:
+                for k in range(3):
+                    if fa[jj, k] != 0.0:
+                        acc += fp[i, DTH + k] * fa[jj, k]
+                acc += fp[i, DBG + jj] * mdt
+            elif blk == 1:
+                for k in range(3):
+                    if fva[jj, k] != 0.0:
+                        acc += fp[i, DTH + k] * fva[jj, k]
+                acc += fp[i, DV + jj]
+                for k in range(3):
+                    if fvb[jj, k] != 0.0:
+                        acc += fp[i, DBA + k] * fvb[jj, k]
+            elif blk == 2:
+                acc += fp[i, DV + jj] * dt
+                acc += fp[i, DP + jj]
+            else:
+                acc += fp[i, j]
+            p[i, j] = acc
+            p[j, i] = acc
     for i in range(3):
         p[DTH + i, DTH + i] += qg
         p[DV + i, DV + i] += qa
