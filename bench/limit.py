@@ -13,8 +13,11 @@ kernel iterates it twice, substeps, and checks brown-out and cut-off). The motor
 hover voltage over the bus voltage, computed in the loop, so the vehicle hovers for the whole run.
 
 It then times, on the same machine in the same sitting, the real kernel as ``bench/rtf.py`` runs it
-(``Simulation.step`` in 100-step calls with the hover trim refreshed in Python) and the endurance
-flight (``sitl endurance``: autopilot, sensors, monitor), and prints each as a fraction of the limit.
+(``Simulation.step`` in 100-step calls with the hover trim refreshed in Python), the real kernel's
+step driven as the limit kernel is (``vehicle.kernel.physics_step`` from one compiled loop, the
+hover command computed in the loop: no Python per call, the like-for-like comparison), and the
+endurance flight (``sitl endurance``: autopilot, sensors, monitor), and prints each as a fraction
+of the limit.
 
     python bench/limit.py [--sim-seconds 120] [--repeat 3] [--no-flight] [--estimator ekf|truth]
 """
@@ -34,7 +37,10 @@ from numba import njit
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.machine import machine_line  # noqa: E402
+from vehicle.kernel import SCRATCH_SIZE, physics_step  # noqa: E402
 from vehicle.layout import (  # noqa: E402
+    A_THROTTLE,
+    A_VBUS,
     P_BAT_C1,
     P_BAT_C2,
     P_BAT_CAP,
@@ -205,6 +211,24 @@ def limit_run(s, k, ocv_soc, ocv_cell, n, dt):
     return v_min
 
 
+@njit(cache=True)
+def kernel_loop_run(x, aux, p, rot, ocv_soc, ocv_v, t_us, dt_us, n, v_hover):
+    """The real kernel's step ``n`` times from one compiled loop (``step_many``'s loop), with the
+    limit kernel's command law: each step the throttle is the hover motor voltage ``v_hover`` [V]
+    over the bus voltage, at most 1. Returns the end time [µs]."""
+    scratch = np.zeros(SCRATCH_SIZE)
+    dt = dt_us * 1e-6
+    t = t_us
+    for _ in range(n):
+        v_bus = aux[A_VBUS]
+        u = v_hover / v_bus if v_bus > v_hover else 1.0
+        for k in range(4):
+            aux[A_THROTTLE + k] = u
+        physics_step(x, aux, p, rot, ocv_soc, ocv_v, t * 1e-6, dt, scratch)
+        t += dt_us
+    return t
+
+
 def limit_setup() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """State, constants and OCV table of the hovering default quad, from the real kernel's arrays."""
     from sitl.scenario import load_scenario
@@ -278,6 +302,30 @@ def time_kernel(sim_seconds: float) -> float:
     return cpu
 
 
+def time_kernel_loop(sim_seconds: float) -> float:
+    """CPU seconds of ``vehicle.kernel``'s step from one compiled loop, the hover command computed
+    in it as the limit kernel computes its own (compiled outside the timing)."""
+    from sitl.scenario import load_scenario
+    from sitl.simulation import Simulation
+    from vehicle.layout import X_CURRENT, X_POS, X_ROTOR
+
+    sim = Simulation(load_scenario("hover", {"duration": sim_seconds}))
+    hp = sim.hover()
+    sim.x[X_ROTOR : X_ROTOR + 4] = hp.rotor_speed_rad_s
+    sim.x[X_CURRENT : X_CURRENT + 4] = hp.motor_current_a
+    sim.set_actuators([hp.throttle] * 4, True)
+    args = (sim.x, sim.aux, sim.p, sim.rot, sim.ocv_soc, sim.ocv_v)
+    t_us = kernel_loop_run(*args, 0, sim.physics_dt_us, 10, hp.motor_voltage_v)
+    n_total = int(round(sim_seconds * 1e6 / sim.physics_dt_us))
+    t0 = time.process_time()
+    kernel_loop_run(*args, t_us, sim.physics_dt_us, n_total, hp.motor_voltage_v)
+    cpu = time.process_time() - t0
+    alt = -float(sim.x[X_POS + 2])
+    if not (math.isfinite(alt) and alt > 1.0):  # airborne and finite, as time_kernel checks
+        raise RuntimeError(f"the real kernel (one loop) fell: altitude {alt:.2f} m after {sim_seconds} s")
+    return cpu
+
+
 def time_flight(estimator: str | None = None) -> tuple[float, float]:
     """(simulated seconds, CPU seconds) of the ``sitl endurance`` flight of the bundled scenario
     (on ``estimator``, None: the scenario's, i.e. the default)."""
@@ -306,8 +354,11 @@ def main() -> int:
     sec = args.sim_seconds
     lim = min(time_limit(sec) for _ in range(args.repeat))
     ker = min(time_kernel(sec) for _ in range(args.repeat))
+    loop = min(time_kernel_loop(sec) for _ in range(args.repeat))
     lim = min(lim, *(time_limit(sec) for _ in range(args.repeat)))
-    rtf_lim, rtf_ker = sec / lim, sec / ker
+    ker = min(ker, *(time_kernel(sec) for _ in range(args.repeat)))
+    loop = min(loop, *(time_kernel_loop(sec) for _ in range(args.repeat)))
+    rtf_lim, rtf_ker, rtf_loop = sec / lim, sec / ker, sec / loop
     print(
         f"limit kernel   {N_STATES}-state iris hover, 1 kHz, {sec:.0f} s: "
         f"{sec * 1000 / lim:,.0f} steps/s, real-time factor {rtf_lim:.0f}x"
@@ -315,6 +366,11 @@ def main() -> int:
     print(
         f"physics alone  vehicle.kernel as bench/rtf.py runs it: real-time factor {rtf_ker:.0f}x "
         f"= {100 * rtf_ker / rtf_lim:.1f} % of the limit (target >= 30 %)"
+    )
+    print(
+        f"physics alone  vehicle.kernel's step in one compiled loop, hover command computed in it "
+        f"(as the limit kernel): real-time factor {rtf_loop:.0f}x "
+        f"= {100 * rtf_loop / rtf_lim:.1f} % of the limit"
     )
     if not args.no_flight:
         from sitl.autopilot.estimator import DEFAULT_ESTIMATOR
