@@ -4,10 +4,13 @@ numba caches compiled functions on disk (``cache=True``); by default next to the
 ``__pycache__`` folders of the source tree (or of site-packages). :func:`default_cache_dir` is a
 per-user cache folder instead; the jit switch (``common/jit.py``) sets ``NUMBA_CACHE_DIR`` to it
 before numba is imported, unless the user set ``NUMBA_CACHE_DIR`` already (numba's own mechanism).
-The folder is keyed on the project's sources (:func:`source_key`): numba checks only the
-modification time of the compiled function's own file, not of the modules it inlined (the kernel
-inlines powertrain, the embedded autopilot the kernel), so an edit anywhere must mean a fresh cache,
-never a silently stale kernel. Imports nothing of the project (``common/``).
+The folder is keyed on the sources the kernels are built from (:func:`source_key`): numba checks
+only the modification time of the compiled function's own file, not of the modules it inlined (the
+kernel inlines powertrain, the embedded autopilot the kernel), so an edit of any of them must mean a
+fresh cache, never a silently stale kernel. :data:`KEYED_SOURCES` are the files with jitted
+functions and every project module they import, transitively (``tests/test_jit_cache.py`` checks
+that it covers them); an edit elsewhere (the command line, the run loop, the bridges) keeps the
+compiled kernels. Imports nothing of the project (``common/``).
 """
 
 from __future__ import annotations
@@ -24,18 +27,28 @@ NOTICE_AFTER_S = 1.0  # [s] a warm cache loads faster than this: no notice then
 
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
-KEYED_PACKAGES = ("common", "vehicle", "powertrain", "sitl")  # the jitted code and all it inlines
+# the jitted code and all it imports (folders: every .py file in them)
+KEYED_SOURCES = (
+    "common", "vehicle", "powertrain", "sitl/autopilot",
+    "sitl/__init__.py", "sitl/embedded.py", "sitl/messages.py", "sitl/scenario.py",
+    "sitl/scenario_model.py", "sitl/scenario_rows.py", "sitl/simulation.py",
+    "bridges/__init__.py", "bridges/px4/__init__.py", "bridges/px4/sensor_frames.py",
+)  # fmt: skip
 KEY_MARK = "QUADSITL_NUMBA_KEYED_DIR"  # NUMBA_CACHE_DIR set by us (not the user): a child recomputes
 
 
-def source_key(root: Path = PROJECT_ROOT, packages: tuple[str, ...] = KEYED_PACKAGES) -> str:
+def source_key(root: Path = PROJECT_ROOT, sources: tuple[str, ...] = KEYED_SOURCES) -> str:
     """12 hex digits of the sha256 of the sorted relative paths and contents of the ``.py`` files
-    of ``packages`` under ``root`` (a few ms for the project's ~100 files; os.walk, not the slower
-    Path.rglob)."""
+    of ``sources`` (files, and folders walked) under ``root`` (a few ms for the ~80 files; os.walk,
+    not the slower Path.rglob)."""
     base = str(root)
     files: list[str] = []
-    for pkg in packages:
-        for folder, subdirs, names in os.walk(os.path.join(base, pkg)):
+    for src in sources:
+        path = os.path.join(base, src)
+        if src.endswith(".py"):
+            files += [path] if os.path.exists(path) else []
+            continue
+        for folder, subdirs, names in os.walk(path):
             subdirs[:] = [d for d in subdirs if d != "__pycache__"]
             files += [os.path.join(folder, n) for n in names if n.endswith(".py")]
     h = hashlib.sha256()

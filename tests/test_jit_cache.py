@@ -2,12 +2,14 @@
 
 numba's own cache checks only the modification time of the compiled function's file, so an edit
 of a module it inlined (powertrain/battery.py into the vehicle kernel) left a stale kernel in
-``__pycache__``. The key covers every source file of the jitted packages, the directory lives in
-the user's cache (never the source tree), and a NUMBA_CACHE_DIR of the user's own is respected.
+``__pycache__``. The key covers every source file the kernels are built from (and only those: an
+edit of the command line keeps the compiled kernels), the directory lives in the user's cache (never
+the source tree), and a NUMBA_CACHE_DIR of the user's own is respected.
 """
 
 from __future__ import annotations
 
+import ast
 import os
 import shutil
 import subprocess
@@ -16,15 +18,74 @@ from pathlib import Path
 
 import pytest
 
-from common.compile_cache import KEY_MARK, KEYED_PACKAGES, PROJECT_ROOT, source_key
+from common.compile_cache import KEY_MARK, KEYED_SOURCES, PROJECT_ROOT, source_key
+
+PROJECT_PACKAGES = ("common", "vehicle", "powertrain", "sitl", "bridges")
 
 
 @pytest.fixture()
 def tree(tmp_path: Path) -> Path:
-    """A copy of the keyed packages' sources (the repo is never edited)."""
-    for pkg in KEYED_PACKAGES:
-        shutil.copytree(PROJECT_ROOT / pkg, tmp_path / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    """A copy of the keyed sources (the repo is never edited)."""
+    for src in KEYED_SOURCES:
+        (tmp_path / src).parent.mkdir(parents=True, exist_ok=True)
+        if src.endswith(".py"):
+            shutil.copy(PROJECT_ROOT / src, tmp_path / src)
+        else:
+            shutil.copytree(PROJECT_ROOT / src, tmp_path / src, ignore=shutil.ignore_patterns("__pycache__"))
     return tmp_path
+
+
+def _module_file(module: str) -> Path | None:
+    base = PROJECT_ROOT.joinpath(*module.split("."))
+    for path in (base / "__init__.py", base.with_suffix(".py")):
+        if path.is_file():
+            return path
+    return None
+
+
+def _project_imports(path: Path) -> set[Path]:
+    """The project modules ``path`` imports (absolute imports; a package's ``__init__`` too)."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            found |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+    files: set[Path] = set()
+    for module in found:
+        parts = module.split(".")
+        if parts[0] in PROJECT_PACKAGES:
+            files |= {f for i in range(1, len(parts) + 1) if (f := _module_file(".".join(parts[:i])))}
+    return files
+
+
+def _keyed(path: Path) -> bool:
+    rel = path.relative_to(PROJECT_ROOT).as_posix()
+    return any(rel == src or rel.startswith(src.rstrip("/") + "/") for src in KEYED_SOURCES)
+
+
+def test_the_key_covers_every_module_a_kernel_is_built_from():
+    """Every file with a jitted function, and every project module it imports (transitively), is in
+    KEYED_SOURCES: an edit of any of them must give a fresh cache."""
+    todo = [p for pkg in PROJECT_PACKAGES for p in (PROJECT_ROOT / pkg).rglob("*.py")
+            if "njit" in p.read_text() and p.name != "jit.py"]  # fmt: skip
+    assert len(todo) > 10  # the kernels were found
+    seen: set[Path] = set()
+    while todo:
+        path = todo.pop()
+        if path not in seen:
+            seen.add(path)
+            todo += _project_imports(path) - seen
+    missing = sorted(p.relative_to(PROJECT_ROOT).as_posix() for p in seen if not _keyed(p))
+    assert not missing, f"add to common/compile_cache.KEYED_SOURCES: {missing}"
+
+
+def test_an_edit_of_the_command_line_keeps_the_key(tree: Path):
+    key = source_key(tree)
+    (tree / "sitl" / "cli").mkdir(parents=True, exist_ok=True)
+    (tree / "sitl" / "cli" / "run.py").write_text("X = 1\n")  # not a source of any kernel
+    (tree / "sitl" / "run_loop.py").write_text("X = 1\n")
+    assert source_key(tree) == key
 
 
 def test_editing_an_inlined_dependency_changes_the_key(tree: Path):
