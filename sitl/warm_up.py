@@ -11,14 +11,18 @@ seconds to compile. :func:`warm_up` cuts the wait before the first heartbeat thr
   plain ticks; they switch over once it is ready (:data:`sitl.embedded.COMPILED_TICKS_READY`). The
   two paths fly the same flight bit for bit (``tests/test_hot_path.py``): the switch changes only the
   speed.
-- **Two processes, each compiling half.** On a cold cache a helper process compiles the autopilot's
-  kernels (:func:`compile_autopilot_kernels`: the estimator and both controllers, an ``Autopilot``
-  of a stand-in x-quad fed a still vehicle's records) into the same cache, started by the command as
-  soon as it knows it will serve (:func:`start_helper`, before it builds its vehicles), while this
-  process builds its vehicles and compiles the vehicle's kernels (:func:`compile_vehicle_kernels`:
-  physics, powertrain, sensors, message builders). The scratch flight then loads the helper's half
-  from the cache. numba compiles one function at a time per process (a global lock), so a second
-  process is the only way to use a second core.
+- **Three processes, each compiling a part.** On a cold cache two helper processes compile into the
+  same cache: the autopilot's kernels (:func:`compile_autopilot_kernels`: the estimator and both
+  controllers, an ``Autopilot`` of a stand-in x-quad fed a still vehicle's records) and the sensors'
+  (:func:`compile_sensor_kernels`: ``sense_state`` and the HIL_STATE_QUATERNION builder, compiled by
+  signature), started by the command as soon as it knows it will serve (:func:`start_helpers`,
+  before it builds its vehicles). Meanwhile this process builds its vehicles and compiles the
+  physics (:func:`compile_vehicle_kernels`), then waits for the helpers; the scratch flight loads
+  their kernels from the cache. numba compiles one function at a time per process (a global lock),
+  so processes are the only way to use more cores; the parts are unequal (physics and autopilot
+  about 20 s of CPU each, the sensors 10 s), so on two cores three processes finish sooner than
+  two, and on four all run at once. ``tests/test_warm_up.py`` checks that the helpers compile the
+  argument types a served vehicle uses (a mismatch would compile a second copy here).
 - **"compiling" said once**, by :func:`common.compile_cache.compiling_notice` around the foreground
   part.
 
@@ -47,7 +51,7 @@ HELPER_TIMEOUT_S = 300.0  # [s] after which the helper is abandoned (this proces
 _warm: set[str] = set()  # the estimators whose plain path is ready in this process
 _lock = threading.Lock()
 _background: threading.Thread | None = None
-_worker: subprocess.Popen[bytes] | None = None
+_workers: list[subprocess.Popen[bytes]] = []  # the helper processes running
 _helper_lock = threading.Lock()
 _helper_started = False
 
@@ -93,76 +97,94 @@ def compile_autopilot_kernels(estimators: Iterable[str] = (DEFAULT_ESTIMATOR,)) 
         control.position_control(pos, vel, *ap.position_control_state())
 
 
-def compile_vehicle_kernels() -> None:
-    """Compile (or load) the vehicle's kernels: a scratch simulation on the ground at home, its
-    motors at 30 % for 0.2 s of physics, its sensors sampled every 4 ms and their MAVLink records
-    built (``Simulation.step``, ``sample_sensors``, as the plain ticks call them). This process's
-    part while the helper compiles the autopilot's."""
+def compile_sensor_kernels() -> None:
+    """Compile (or load) the sensor model and the HIL_STATE_QUATERNION record builder for the
+    argument types the plain ticks give them (``sense_state(t_us, x, aux, p, truth, state, sample,
+    noise)``, ``hsq_from_sample_vector(t_us, sample, record)``: an int and float64 C arrays) with
+    numba's ``Dispatcher.compile``, without a simulation and without running them. A helper's job."""
+    if not JIT_ENABLED:
+        return
     import numpy as np
+    from numba import typeof
 
-    from sitl.embedded import config_from_airframe, hsq_from_sample_vector
-    from sitl.messages import HSQ_SIZE, build_messages
+    from sitl.embedded import hsq_from_sample_vector
+    from vehicle.sensors import sense_state
+
+    t_us, array = typeof(0), typeof(np.zeros(1))
+    sense_state.compile((t_us,) + (array,) * 7)
+    hsq_from_sample_vector.compile((t_us, array, array))
+
+
+def compile_vehicle_kernels() -> None:
+    """Compile (or load) the vehicle's kernels: a scratch simulation on the ground at home (its
+    thermal and battery laws) and its hover point, its motors at 30 % for 0.2 s of physics
+    (``Simulation.step``, as the plain ticks call it). This process's part while the helpers
+    compile the autopilot's and the sensors'."""
+    from sitl.embedded import config_from_airframe
     from sitl.scenario import load_scenario
     from sitl.simulation import Simulation
 
     scenario = load_scenario("hover", {"initial.position_ned_m": [0.0, 0.0, 0.0], "initial.on_ground": True})
     sim = Simulation(scenario)
     config_from_airframe(sim.airframe, sim.p, sim.rot, sim.choice.battery)  # its hover point solve
-    hsq = np.zeros(HSQ_SIZE)
-    steps = 4_000 // sim.physics_dt_us
     sim.set_actuators([0.3] * len(sim.airframe.rotors), True)
     for _ in range(50):
-        sample = sim.sample_sensors()
-        build_messages(sample)
-        hsq_from_sample_vector(sample.time_us, sim.sensors.values, hsq)
-        sim.step(steps)
+        sim.step(4_000 // sim.physics_dt_us)
 
 
-def autopilot_kernels_cached(estimators: Iterable[str]) -> bool:
-    """Whether the compile cache holds the autopilot's kernels already (then no helper is worth its
-    start-up). Looks for numba's index files of ``control_step`` (and ``ekf_sensor_step`` for the
-    EKF) under ``NUMBA_CACHE_DIR``."""
+def _cached(*names: str) -> bool:
+    """Whether numba's index file of each ``module.function`` is under ``NUMBA_CACHE_DIR`` (True when
+    it is numba's own default location: not looked into)."""
     cache = os.environ.get("NUMBA_CACHE_DIR")
     if not cache:
-        return True  # numba's own default location: not looked into (no helper)
-    names = ["control.control_step"] + (["ekf.ekf_sensor_step"] if "ekf" in estimators else [])
+        return True
     return all(glob.glob(os.path.join(glob.escape(cache), "**", f"{n}-*.nbi"), recursive=True) for n in names)
 
 
-def start_helper(estimators: Iterable[str] = (DEFAULT_ESTIMATOR,)) -> None:
-    """Start the helper process compiling the autopilot's kernels into the cache (once per process;
-    not when they are cached, without a second core or without the jit). Call it as early as a
-    command knows it will serve: it runs while this process builds its vehicles."""
-    global _worker, _helper_started
+def _helper_jobs(estimators: list[str]) -> list[str]:
+    """The helpers' code for what the cache lacks: the autopilot's kernels, the sensors'."""
+    jobs = []
+    if not _cached("control.control_step", *(["ekf.ekf_sensor_step"] if "ekf" in estimators else [])):
+        jobs.append(f"compile_autopilot_kernels({estimators!r})")
+    if not _cached("sensors.sense_state"):
+        jobs.append("compile_sensor_kernels()")
+    return jobs
+
+
+def start_helpers(estimators: Iterable[str] = (DEFAULT_ESTIMATOR,)) -> None:
+    """Start the helper processes compiling the autopilot's and the sensors' kernels into the cache
+    (once per process; not what is cached, not on a single core, not without the jit). Call it as
+    early as a command knows it will serve: they run while this process builds its vehicles.
+    Two helpers and this process on two cores beat one helper: the three halves are unequal (this
+    process's physics about as much as the autopilot, the sensors half of either), and a machine
+    with more cores runs all three at once."""
+    global _helper_started
     with _helper_lock:
         if _helper_started:
             return
         _helper_started = True
-        wanted = sorted(set(estimators))
-        if not JIT_ENABLED or (os.cpu_count() or 1) < 2 or autopilot_kernels_cached(wanted):
+        if not JIT_ENABLED or (os.cpu_count() or 1) < 2:
             return
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PROJECT_ROOT), env.get("PYTHONPATH", "")) if p)
-        code = f"import sitl.warm_up as w; w.compile_autopilot_kernels({wanted!r})"
+        for job in _helper_jobs(sorted(set(estimators))):
+            cmd = [sys.executable, "-c", f"import sitl.warm_up as w; w.{job}"]
+            try:
+                quiet = subprocess.DEVNULL
+                _workers.append(subprocess.Popen(cmd, env=env, cwd=str(PROJECT_ROOT), stdin=quiet,
+                                                 stdout=quiet, stderr=quiet))  # fmt: skip
+            except OSError:
+                pass  # no helper: this process compiles those itself
+
+
+def _join_helpers() -> None:
+    while _workers:
+        w = _workers.pop()
         try:
-            _worker = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=str(PROJECT_ROOT),
-                                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                       stderr=subprocess.DEVNULL)  # fmt: skip
-        except OSError:
-            _worker = None  # no helper: this process compiles them itself
-
-
-def _join_worker() -> None:
-    global _worker
-    w = _worker
-    if w is None:
-        return
-    try:
-        w.wait(timeout=HELPER_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        w.kill()
-        w.wait()
-    _worker = None
+            w.wait(timeout=HELPER_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            w.kill()
+            w.wait()
 
 
 FlyScratch = Callable[[str, bool], None]  # (estimator, compiled_ticks): a scratch vehicle flown
@@ -171,7 +193,7 @@ FlyScratch = Callable[[str, bool], None]  # (estimator, compiled_ticks): a scrat
 def _compile_ticks(fly_scratch: FlyScratch, estimator: str) -> None:
     """The background thread: ``control_ticks`` compiled (its callees loaded), then the gate opened."""
     try:
-        _join_worker()
+        _join_helpers()
         fly_scratch(estimator, True)
     finally:
         COMPILED_TICKS_READY.set()  # even after an error: the compiled ticks then compile on first use
@@ -196,11 +218,11 @@ def warm_up_with(
         with compiling_notice():
             try:
                 if first:
-                    start_helper(wanted)  # a no-op when the command started it already
+                    start_helpers(wanted)  # a no-op when the command started them already
                     COMPILED_TICKS_READY.clear()  # the vehicles fly the plain ticks until it is set
-                    if _worker is not None:  # this process's half while the helper does the autopilot's
+                    if _workers:  # this process's part while the helpers do theirs
                         compile_vehicle_kernels()
-                _join_worker()
+                _join_helpers()
                 for est in todo:
                     fly_scratch(est, False)  # what is left, the helper's kernels loaded from the cache
                     _warm.add(est)

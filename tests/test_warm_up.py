@@ -4,10 +4,17 @@ the background, the vehicle flying the plain ticks meanwhile, and the switch-ove
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
 import sitl.embedded as embedded
+from common.compile_cache import PROJECT_ROOT
+from common.jit import JIT_ENABLED
 from sitl.run_loop import Vehicle, ground_scenario
 from vehicle.layout import X_POS
 
@@ -101,3 +108,41 @@ def test_the_helper_reaches_the_filter_and_control_kernels(monkeypatch) -> None:
     assert seen.count("ekf_fuse_gps") >= 5  # fix after fix, not only the first one
     assert controls.count("control_step") == 300  # the 250 Hz step on every record
     assert "position" in controls  # and the 50 Hz one
+
+
+SIGNATURES_CHILD = """
+import json
+import sitl.embedded as embedded
+import sitl.warm_up as warm
+from sitl.autopilot import control, ekf
+from sitl.run_loop import Vehicle, ground_scenario
+from vehicle.sensors import sense_state
+
+kernels = {"sense_state": sense_state, "hsq_from_sample_vector": embedded.hsq_from_sample_vector,
+           "control_step": control.control_step, "position_control": control.position_control,
+           "ekf_sensor_step": ekf.ekf_sensor_step, "ekf_fuse_gps": ekf.ekf_fuse_gps}
+warm.compile_sensor_kernels()
+warm.compile_autopilot_kernels(["ekf"])
+helpers = {k: sorted(map(str, d.signatures)) for k, d in kernels.items()}
+embedded.COMPILED_TICKS_READY.clear()  # the plain ticks, as a served vehicle flies before the switch
+v = Vehicle(ground_scenario("hover", 10.0), flyer="embedded", script={"takeoff_s": 0.0, "estimator": "ekf"})
+v.compose()
+v.start()
+v.sched.run_until(1_500_000)
+flown = {k: sorted(map(str, d.signatures)) for k, d in kernels.items()}
+print(json.dumps({"helpers": helpers, "flown": flown}))
+"""
+
+
+@pytest.mark.skipif(not JIT_ENABLED, reason="the signatures are numba's")
+def test_the_helpers_compile_the_signatures_a_served_vehicle_uses() -> None:
+    """The helpers' recipes (compile_sensor_kernels by signature, compile_autopilot_kernels on a
+    stand-in autopilot) give each kernel exactly the argument types a vehicle flying the plain ticks
+    gives it: a mismatch would compile a second copy in the served process, on its critical path."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(PROJECT_ROOT), os.environ.get("PYTHONPATH", "")]))
+    out = subprocess.run([sys.executable, "-c", SIGNATURES_CHILD], env=env, capture_output=True, text=True,
+                         timeout=600, check=True)  # fmt: skip
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    for name, sigs in got["helpers"].items():
+        assert len(sigs) == 1, (name, sigs)
+        assert got["flown"][name] == sigs, f"{name}: flown with {got['flown'][name]}, helper compiled {sigs}"

@@ -312,7 +312,21 @@ def mix(
         st[S_SAT_POS + k] = 0.0
         st[S_SAT_NEG + k] = 0.0
     rp_sat = False
-    amax, amin = a.max(), a.min()
+    # = a.max(), a.min() (a NaN wins, as numpy's), as a loop: numba's array max/min are generic
+    # implementations that cost more to compile than the whole loop
+    amax = amin = a[0]
+    nan = math.isnan(amax)
+    for i in range(1, n):
+        v = a[i]
+        if not nan:
+            if math.isnan(v):
+                amax = amin = v
+                nan = True
+            else:
+                if v > amax:
+                    amax = v
+                if v < amin:
+                    amin = v
     spread = amax - amin
     if spread > 1.0:
         for i in range(n):

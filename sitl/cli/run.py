@@ -180,9 +180,9 @@ def _run(args: argparse.Namespace, served: bool, web: Any, report_log: ReportLog
     tlog = open_tlog(args)
     if served and not px4:  # the helper compiles the autopilot's kernels while the vehicles are built
         from sitl.autopilot.estimator import DEFAULT_ESTIMATOR
-        from sitl.warm_up import start_helper
+        from sitl.warm_up import start_helpers
 
-        start_helper([str(base.autopilot.get("estimator", DEFAULT_ESTIMATOR))])
+        start_helpers([str(base.autopilot.get("estimator", DEFAULT_ESTIMATOR))])
     vehicles: list[Any] = []
     try:
         for i in range(count):
