@@ -31,7 +31,7 @@ PROJECT_ROOT = Path(__file__).resolve().parent.parent
 KEYED_SOURCES = (
     "common", "vehicle", "powertrain", "sitl/autopilot",
     "sitl/__init__.py", "sitl/embedded.py", "sitl/messages.py", "sitl/scenario.py",
-    "sitl/scenario_model.py", "sitl/scenario_rows.py", "sitl/simulation.py",
+    "sitl/scenario_model.py", "sitl/scenario_rows.py", "sitl/scheduler.py", "sitl/simulation.py",
     "bridges/__init__.py", "bridges/px4/__init__.py", "bridges/px4/sensor_frames.py",
 )  # fmt: skip
 KEY_MARK = "QUADSITL_NUMBA_KEYED_DIR"  # NUMBA_CACHE_DIR set by us (not the user): a child recomputes
