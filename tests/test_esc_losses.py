@@ -207,6 +207,29 @@ def test_nonlinear_speed_controller_power_law(gamma):
     assert abs(sim.x[X_VEL + 2]) < 0.02
 
 
+@pytest.mark.parametrize("gamma", [1.0, 1.7])
+def test_each_motor_gets_its_own_command_through_the_law(gamma):
+    """Four different commands in one step: each motor's voltage is V_bus c_k^gamma with its own c_k
+    (the kernel computes the commands once per step for the bus solve and the motors, with the
+    linear law on a branch of its own: a command of one motor, or the law skipped, shows here)."""
+    from vehicle.layout import A_VMOT, X_CURRENT, X_ROTOR
+
+    doc = {
+        "scenario": {"airframe": "iris"},
+        "initial": {"position_ned_m": [0.0, 0.0, -20.0]},
+        "powertrain": {"esc_throttle_exponent": gamma, "battery": "ideal", "thermal": False},
+    }
+    sim = Simulation(scenario_from_dict(doc))
+    hp = sim.hover()
+    sim.x[X_ROTOR : X_ROTOR + 4] = hp.rotor_speed_rad_s
+    sim.x[X_CURRENT : X_CURRENT + 4] = hp.motor_current_a
+    commands = [0.3, 0.55, 0.7, 0.85]
+    sim.set_actuators(commands, True)
+    sim.step(1)
+    for k, c in enumerate(commands):
+        assert sim.aux[A_VMOT + k] == pytest.approx(sim.aux[A_VBUS] * c**gamma, rel=1e-12), k
+
+
 def test_throttle_exponent_is_checked_where_it_enters():
     """Out of range or not finite: one line naming the field and the allowed range."""
     for bad in (0.1, 6.0, float("nan")):
