@@ -305,6 +305,8 @@ def mechanical_derivative(
     locked-shaft motor, whose thrust follows a virtual speed). Offsets into one buffer, not views
     of it: a view is a reference-counted array made (and freed) each time, 4 calls a step.
     """
+    if yo < 0 or dyo < 0 or po < 0:  # never: saying so lets LLVM drop numba's negative-index
+        return  # wraparound (a compare and a select) from each of the ~40 accesses below
     qw, qx, qy, qz = s[yo + 6], s[yo + 7], s[yo + 8], s[yo + 9]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_elements(qw, qx, qy, qz)  # body -> NED
     wx, wy, wz = s[yo + 10], s[yo + 11], s[yo + 12]
