@@ -65,12 +65,18 @@ from sitl.autopilot.types import (
     MAV_FRAME_MISSION,
 )
 from sitl.messages import (
+    BAT_FIELDS,
+    GPS_FIELDS,
     HSQ_SIZE,
     HilActuatorControls,
+    battery_status_fields,
+    battery_status_record,
     build_battery_status,
     build_hil_gps,
     build_hil_sensor,
     build_messages,
+    hil_gps_fields,
+    hil_gps_record,
     hil_state_quaternion_into,
     hil_state_quaternion_record,
 )
@@ -89,8 +95,20 @@ from vehicle.sensors import (
     SV_ACCEL,
     SV_ACCEL_GYRO_NEW,
     SV_BARO_NEW,
+    SV_BAT_CONSUMED_MAH,
+    SV_BAT_ENERGY_J,
+    SV_BAT_FAILED_CELL_V,
+    SV_BAT_I,
+    SV_BAT_REMAINING,
+    SV_BAT_V,
     SV_BATTERY_NEW,
+    SV_GPS_ALT,
+    SV_GPS_COG,
+    SV_GPS_LAT,
+    SV_GPS_LON,
     SV_GPS_NEW,
+    SV_GPS_SPEED,
+    SV_GPS_VEL,
     SV_GYRO,
     SV_MAG,
     SV_MAG_NEW,
@@ -104,6 +122,10 @@ from vehicle.sensors import (
     SV_TRUTH_RATES,
     SV_TRUTH_TAS,
     SV_TRUTH_VEL,
+    TV_CELLS,
+    TV_CUT,
+    TV_FAILED_CELL,
+    TV_TEMP,
     sense_state,
 )
 
@@ -344,6 +366,27 @@ def hil_sensor_from_sample_vector(t_us: int, sv: np.ndarray, hs: np.ndarray) -> 
     if sv[SV_BARO_NEW] > 0.5:
         flags |= HIL_BARO
     hs[HS_FIELDS] = flags
+
+
+@njit
+def gps_battery_fields(
+    sv: np.ndarray, tv: np.ndarray, eph_m: float, epv_m: float, gps: np.ndarray, bat: np.ndarray
+) -> bool:
+    """The fields of HIL_GPS (into ``gps``, when the sample vector ``sv`` has a new reading) and of
+    BATTERY_STATUS (into ``bat``, likewise) in one compiled call: what ``build_hil_gps`` and
+    ``build_battery_status`` make of ``SensorSuite.current_sample`` (the same field functions of
+    ``sitl.messages``). False when the GPS position is not finite (those builders then say why)."""
+    ok = True
+    if sv[SV_GPS_NEW] > 0.5:
+        v = SV_GPS_VEL
+        ok = hil_gps_fields(gps, sv[SV_GPS_LAT], sv[SV_GPS_LON], sv[SV_GPS_ALT], eph_m, epv_m,
+                            sv[SV_GPS_SPEED], sv[v], sv[v + 1], sv[v + 2], sv[SV_GPS_COG])  # fmt: skip
+    if sv[SV_BATTERY_NEW] > 0.5:
+        cut = tv[TV_CUT] > 0.5
+        battery_status_fields(bat, int(tv[TV_CELLS]), sv[SV_BAT_V], int(tv[TV_FAILED_CELL]),
+                              sv[SV_BAT_FAILED_CELL_V], sv[SV_BAT_I], sv[SV_BAT_CONSUMED_MAH],
+                              sv[SV_BAT_ENERGY_J], sv[SV_BAT_REMAINING], tv[TV_TEMP], cut)  # fmt: skip
+    return ok
 
 
 @njit
@@ -700,6 +743,8 @@ class EmbeddedAutopilotBackend:
         self._hs = np.zeros(HS_SIZE)  # HIL_SENSOR array record of the compiled ticks (EKF)
         self._outer = np.zeros(OUTER_SIZE)  # control_ticks' steady 50 Hz step (_outer_state)
         self._no_pst = np.zeros(0)
+        self._gps_rec = np.zeros(GPS_FIELDS, dtype=np.int64)  # HIL_GPS / BATTERY_STATUS fields (_python_part)
+        self._bat_rec = np.zeros(BAT_FIELDS, dtype=np.int64)
         self._failed_list: list[bool] | None = None  # sim.motor_failed as _failed was made from
         self._failed = np.zeros(0, dtype=np.bool_)
         self._script_done = False
@@ -926,9 +971,18 @@ class EmbeddedAutopilotBackend:
         sensors = sim.sensors
         sv = sensors.values
         hil_gps = battery = None
-        if sv[SV_GPS_NEW] > 0.5 or sv[SV_BATTERY_NEW] > 0.5:
-            sample = sensors.current_sample(time_us)
-            hil_gps, battery = build_hil_gps(sample), build_battery_status(sample)
+        gps_new, battery_new = sv[SV_GPS_NEW] > 0.5, sv[SV_BATTERY_NEW] > 0.5
+        if gps_new or battery_new:
+            p = sensors.params
+            if gps_battery_fields(sv, sensors.truth_values, p.gps_eph_m, p.gps_epv_m, self._gps_rec,
+                                  self._bat_rec):  # fmt: skip
+                if gps_new:
+                    hil_gps = hil_gps_record(time_us, p.gps_fix_type, p.gps_satellites, self._gps_rec)
+                if battery_new:
+                    battery = battery_status_record(self._bat_rec)
+            else:  # = build_*(current_sample), which refuse a position that is not finite
+                sample = sensors.current_sample(time_us)
+                hil_gps, battery = build_hil_gps(sample), build_battery_status(sample)
         ap = self.autopilot
         ap.update_before_control(time_us, None, hil_gps, None, battery, self._hsq)
         self._sensed_us = time_us

@@ -208,7 +208,10 @@ HSQ_SIZE = HSQ_LAYOUT.size
 
 @njit(signature="int64(float64, int64, int64)")  # one copy for Python and kernel callers
 def _clamp_int(value: float, lo: int, hi: int) -> int:
-    """round(value) clamped to lo..hi."""
+    """round(value) clamped to lo..hi; ``lo`` for a value that is not finite (what the compiled
+    round() gave it when called from Python; inside other kernels it was undefined)."""
+    if not math.isfinite(value):
+        return lo
     v = round(value)
     return lo if v < lo else hi if v > hi else v
 
@@ -245,30 +248,61 @@ def build_hil_sensor(sample: Any) -> HilSensor:
     )
 
 
+# HIL_GPS's computed fields as an int64 array (hil_gps_fields), in HilGps order from lat
+GPS_LAT, GPS_LON, GPS_ALT, GPS_EPH, GPS_EPV, GPS_VEL, GPS_VN, GPS_VE, GPS_VD, GPS_COG = range(10)
+GPS_FIELDS = 10
+
+
+@njit
+def hil_gps_fields(
+    rec: np.ndarray,
+    lat_deg: float,
+    lon_deg: float,
+    alt_m: float,
+    eph_m: float,
+    epv_m: float,
+    ground_speed_m_s: float,
+    vn_m_s: float,
+    ve_m_s: float,
+    vd_m_s: float,
+    cog_deg: float,
+) -> bool:
+    """HIL_GPS's fields in wire units into ``rec`` (``GPS_*``), from SI: the one conversion (Python's
+    and the compiled ticks' builders). False (``rec`` not filled) when the position is not finite."""
+    if not (math.isfinite(lat_deg) and math.isfinite(lon_deg) and math.isfinite(alt_m)):
+        return False
+    rec[GPS_LAT] = round(lat_deg * 1e7)
+    rec[GPS_LON] = round(lon_deg * 1e7)
+    rec[GPS_ALT] = round(alt_m * 1000.0)
+    rec[GPS_EPH] = _clamp_int(eph_m * 100.0, 0, UINT16_MAX)
+    rec[GPS_EPV] = _clamp_int(epv_m * 100.0, 0, UINT16_MAX)
+    rec[GPS_VEL] = _clamp_int(ground_speed_m_s * 100.0, 0, UINT16_MAX - 1)
+    rec[GPS_VN] = _clamp_int(vn_m_s * 100.0, INT16_MIN, INT16_MAX)
+    rec[GPS_VE] = _clamp_int(ve_m_s * 100.0, INT16_MIN, INT16_MAX)
+    rec[GPS_VD] = _clamp_int(vd_m_s * 100.0, INT16_MIN, INT16_MAX)
+    rec[GPS_COG] = round(cog_deg * 100.0) % 36000 if math.isfinite(cog_deg) else GPS_COG_UNKNOWN
+    return True
+
+
+def hil_gps_record(time_us: int, fix_type: int, satellites: int, rec: np.ndarray) -> HilGps:
+    """The HilGps of :func:`hil_gps_fields`' array."""
+    f = rec.tolist()
+    return HilGps(time_us, fix_type, f[GPS_LAT], f[GPS_LON], f[GPS_ALT], f[GPS_EPH], f[GPS_EPV],
+                  f[GPS_VEL], f[GPS_VN], f[GPS_VE], f[GPS_VD], f[GPS_COG], satellites, 0, 0)  # fmt: skip
+
+
 def build_hil_gps(sample: Any) -> HilGps | None:
     """HIL_GPS from a SensorSample, or None when the sample has no new GPS reading."""
     if not sample.gps_new:
         return None
     vn, ve, vd = sample.gps_vel_ned_m_s.tolist()
-    cog = sample.gps_cog_deg
-    cog_cdeg = round(cog * 100.0) % 36000 if math.isfinite(cog) else GPS_COG_UNKNOWN
-    return HilGps(
-        time_usec=sample.time_us,
-        fix_type=sample.gps_fix_type,
-        lat=round(sample.gps_lat_deg * 1e7),
-        lon=round(sample.gps_lon_deg * 1e7),
-        alt=round(sample.gps_alt_m * 1000.0),
-        eph=_clamp_int(sample.gps_eph_m * 100.0, 0, UINT16_MAX),
-        epv=_clamp_int(sample.gps_epv_m * 100.0, 0, UINT16_MAX),
-        vel=_clamp_int(sample.gps_ground_speed_m_s * 100.0, 0, UINT16_MAX - 1),
-        vn=_clamp_int(vn * 100.0, INT16_MIN, INT16_MAX),
-        ve=_clamp_int(ve * 100.0, INT16_MIN, INT16_MAX),
-        vd=_clamp_int(vd * 100.0, INT16_MIN, INT16_MAX),
-        cog=cog_cdeg,
-        satellites_visible=sample.gps_satellites,
-        id=0,
-        yaw=0,
-    )
+    rec = np.empty(GPS_FIELDS, dtype=np.int64)
+    s = sample
+    if not hil_gps_fields(rec, s.gps_lat_deg, s.gps_lon_deg, s.gps_alt_m, s.gps_eph_m, s.gps_epv_m,
+                          s.gps_ground_speed_m_s, vn, ve, vd, s.gps_cog_deg):  # fmt: skip
+        raise ValueError(f"HIL_GPS: position not finite ({sample.gps_lat_deg}, {sample.gps_lon_deg}, "
+                         f"{sample.gps_alt_m})")  # fmt: skip
+    return hil_gps_record(sample.time_us, sample.gps_fix_type, sample.gps_satellites, rec)
 
 
 @njit
@@ -346,6 +380,7 @@ def build_hil_state_quaternion(sample: Any) -> HilStateQuaternion:
     return hil_state_quaternion_record(rec)
 
 
+@njit
 def _charge_state(remaining_pct: float, cut_off: bool) -> int:
     if cut_off:
         return MAV_BATTERY_CHARGE_STATE_FAILED
@@ -360,6 +395,93 @@ def _charge_state(remaining_pct: float, cut_off: bool) -> int:
     return MAV_BATTERY_CHARGE_STATE_EMERGENCY
 
 
+# BATTERY_STATUS's computed fields as an int64 array (battery_status_fields)
+BAT_TEMPERATURE = 0
+BAT_VOLTAGES = 1  # BATTERY_VOLTAGES_LEN of them
+BAT_CURRENT = BAT_VOLTAGES + BATTERY_VOLTAGES_LEN
+BAT_CONSUMED = BAT_CURRENT + 1
+BAT_ENERGY = BAT_CONSUMED + 1
+BAT_REMAINING = BAT_ENERGY + 1
+BAT_CHARGE_STATE = BAT_REMAINING + 1
+BAT_VOLTAGES_EXT = BAT_CHARGE_STATE + 1  # BATTERY_VOLTAGES_EXT_LEN of them
+BAT_FIELDS = BAT_VOLTAGES_EXT + BATTERY_VOLTAGES_EXT_LEN
+
+
+@njit
+def battery_status_fields(
+    rec: np.ndarray,
+    cells: int,
+    voltage_v: float,
+    failed_cell: int,
+    failed_cell_voltage_v: float,
+    current_a: float,
+    consumed_mah: float,
+    energy_j: float,
+    remaining_pct: float,
+    temperature_c: float,
+    cut_off: bool,
+) -> None:
+    """BATTERY_STATUS's fields in wire units into ``rec`` (``BAT_*``), from SI: the one conversion
+    (Python's and the compiled ticks' builders; :func:`build_battery_status` says how)."""
+    v = voltage_v
+    if cells > 0 and math.isfinite(v):
+        failed = failed_cell
+        if 1 <= failed <= cells and cells > 1 and math.isfinite(failed_cell_voltage_v):
+            cell_mv = _clamp_int((v - failed_cell_voltage_v) * 1000.0 / (cells - 1), 0, UINT16_MAX - 1)
+            failed_mv = _clamp_int(failed_cell_voltage_v * 1000.0, 0, UINT16_MAX - 1)
+        else:
+            failed = 0
+            cell_mv = _clamp_int(v * 1000.0 / cells, 0, UINT16_MAX - 1)
+            failed_mv = 0
+        n = min(cells, BATTERY_VOLTAGES_LEN)
+        n_ext = min(max(cells - BATTERY_VOLTAGES_LEN, 0), BATTERY_VOLTAGES_EXT_LEN)
+        for k in range(BATTERY_VOLTAGES_LEN):
+            rec[BAT_VOLTAGES + k] = (failed_mv if k == failed - 1 else cell_mv) if k < n else UINT16_MAX
+        for k in range(BATTERY_VOLTAGES_EXT_LEN):
+            c = n + k
+            rec[BAT_VOLTAGES_EXT + k] = (failed_mv if c == failed - 1 else cell_mv) if k < n_ext else 0
+    else:
+        for k in range(BATTERY_VOLTAGES_LEN):
+            rec[BAT_VOLTAGES + k] = UINT16_MAX
+        for k in range(BATTERY_VOLTAGES_EXT_LEN):
+            rec[BAT_VOLTAGES_EXT + k] = 0
+    i = current_a
+    if math.isfinite(i):
+        current = _clamp_int(i * 100.0, INT16_MIN, INT16_MAX)
+        if current == -1:
+            current = 0
+    else:
+        current = -1
+    rec[BAT_CURRENT] = current
+    rec[BAT_CONSUMED] = _clamp_int(consumed_mah, 0, INT32_MAX) if math.isfinite(consumed_mah) else -1
+    rec[BAT_ENERGY] = _clamp_int(energy_j / 100.0, 0, INT32_MAX) if math.isfinite(energy_j) else -1
+    rec[BAT_REMAINING] = _clamp_int(remaining_pct, 0, 100) if math.isfinite(remaining_pct) else -1
+    t = temperature_c
+    rec[BAT_TEMPERATURE] = _clamp_int(t * 100.0, INT16_MIN, INT16_MAX - 1) if math.isfinite(t) else INT16_MAX
+    rec[BAT_CHARGE_STATE] = _charge_state(remaining_pct, cut_off)
+
+
+def battery_status_record(rec: np.ndarray) -> BatteryStatus:
+    """The BatteryStatus of :func:`battery_status_fields`' array."""
+    f = rec.tolist()
+    return BatteryStatus(
+        id=0,
+        battery_function=MAV_BATTERY_FUNCTION_ALL,
+        type=MAV_BATTERY_TYPE_LIPO,
+        temperature=f[BAT_TEMPERATURE],
+        voltages=f[BAT_VOLTAGES : BAT_VOLTAGES + BATTERY_VOLTAGES_LEN],
+        current_battery=f[BAT_CURRENT],
+        current_consumed=f[BAT_CONSUMED],
+        energy_consumed=f[BAT_ENERGY],
+        battery_remaining=f[BAT_REMAINING],
+        time_remaining=0,
+        charge_state=f[BAT_CHARGE_STATE],
+        voltages_ext=f[BAT_VOLTAGES_EXT : BAT_VOLTAGES_EXT + BATTERY_VOLTAGES_EXT_LEN],
+        mode=MAV_BATTERY_MODE_UNKNOWN,
+        fault_bitmask=0,
+    )
+
+
 def build_battery_status(sample: Any) -> BatteryStatus | None:
     """BATTERY_STATUS from the battery-monitor fields of a SensorSample, or None if not new.
 
@@ -372,57 +494,21 @@ def build_battery_status(sample: Any) -> BatteryStatus | None:
     """
     if not sample.battery_new:
         return None
-    cells = sample.battery_cells
-    v = sample.battery_voltage_v
-    if cells > 0 and math.isfinite(v):
-        failed = getattr(sample, "battery_failed_cell", 0)
-        v_failed = getattr(sample, "battery_failed_cell_voltage_v", 0.0)
-        if 1 <= failed <= cells and cells > 1 and math.isfinite(v_failed):
-            cell_mv = _clamp_int((v - v_failed) * 1000.0 / (cells - 1), 0, UINT16_MAX - 1)
-        else:
-            failed = 0
-            cell_mv = _clamp_int(v * 1000.0 / cells, 0, UINT16_MAX - 1)
-        all_mv = [cell_mv] * cells
-        if failed:
-            all_mv[failed - 1] = _clamp_int(v_failed * 1000.0, 0, UINT16_MAX - 1)
-        n = min(cells, BATTERY_VOLTAGES_LEN)
-        voltages = all_mv[:n] + [UINT16_MAX] * (BATTERY_VOLTAGES_LEN - n)
-        n_ext = min(max(cells - BATTERY_VOLTAGES_LEN, 0), BATTERY_VOLTAGES_EXT_LEN)
-        voltages_ext = all_mv[n : n + n_ext] + [0] * (BATTERY_VOLTAGES_EXT_LEN - n_ext)
-    else:
-        voltages = [UINT16_MAX] * BATTERY_VOLTAGES_LEN
-        voltages_ext = [0] * BATTERY_VOLTAGES_EXT_LEN
-    i = sample.battery_current_a
-    if math.isfinite(i):
-        current = _clamp_int(i * 100.0, INT16_MIN, INT16_MAX)
-        if current == -1:
-            current = 0
-    else:
-        current = -1
-    consumed = sample.battery_consumed_mah
-    consumed_mah = _clamp_int(consumed, 0, INT32_MAX) if math.isfinite(consumed) else -1
-    energy = sample.battery_energy_consumed_j
-    energy_hj = _clamp_int(energy / 100.0, 0, INT32_MAX) if math.isfinite(energy) else -1
-    remaining = sample.battery_remaining_pct
-    remaining_pct = _clamp_int(remaining, 0, 100) if math.isfinite(remaining) else -1
-    temp = sample.battery_temperature_c
-    temperature = _clamp_int(temp * 100.0, INT16_MIN, INT16_MAX - 1) if math.isfinite(temp) else INT16_MAX
-    return BatteryStatus(
-        id=0,
-        battery_function=MAV_BATTERY_FUNCTION_ALL,
-        type=MAV_BATTERY_TYPE_LIPO,
-        temperature=temperature,
-        voltages=voltages,
-        current_battery=current,
-        current_consumed=consumed_mah,
-        energy_consumed=energy_hj,
-        battery_remaining=remaining_pct,
-        time_remaining=0,
-        charge_state=_charge_state(remaining, bool(sample.battery_cut_off)),
-        voltages_ext=voltages_ext,
-        mode=MAV_BATTERY_MODE_UNKNOWN,
-        fault_bitmask=0,
+    rec = np.empty(BAT_FIELDS, dtype=np.int64)
+    battery_status_fields(
+        rec,
+        sample.battery_cells,
+        sample.battery_voltage_v,
+        getattr(sample, "battery_failed_cell", 0),
+        getattr(sample, "battery_failed_cell_voltage_v", 0.0),
+        sample.battery_current_a,
+        sample.battery_consumed_mah,
+        sample.battery_energy_consumed_j,
+        sample.battery_remaining_pct,
+        sample.battery_temperature_c,
+        bool(sample.battery_cut_off),
     )
+    return battery_status_record(rec)
 
 
 def build_messages(sample: Any) -> tuple[HilSensor | None, HilGps | None, BatteryStatus | None]:

@@ -72,15 +72,21 @@ class Watch:
         self.next_us = np.array([t.next_tick * dt_us for t in tasks], dtype=np.int64)
         self.period_us = np.array([t.period_ticks * dt_us for t in tasks], dtype=np.int64)
         self.rows = np.zeros((0, 5))
+        self._asked: list[Any] | None = None  # what the tasks answered for the rows in force
         self.refresh()
 
     def refresh(self) -> None:
         """Ask every task (and the stop condition) again: after anything changed in Python."""
-        stop_rows = self.stop() if self.stop is not None else ()
-        rows: list[tuple[float, float, float, float, float]] = []
-        for k, task in enumerate(self.tasks):
+        asked = [self.stop() if self.stop is not None else ()]
+        for task in self.tasks:
             assert task.quiet is not None
-            mine = task.quiet()
+            asked.append(task.quiet())
+        if asked == self._asked:
+            return  # the same answers: the same rows
+        self._asked = asked
+        stop_rows = asked[0]
+        rows: list[tuple[float, float, float, float, float]] = []
+        for k, mine in enumerate(asked[1:]):
             if mine is None or stop_rows is None:
                 rows.append((k, W_ALWAYS, 0.0, 0.0, 0.0))
                 continue

@@ -247,3 +247,39 @@ def test_records_match_pymavlink_and_pack() -> None:
         packed = cls(*astuple(record)).pack(link)
         decoded = link.decode(bytearray(packed))
         assert decoded.get_type() == cls.msgname
+
+
+@pytest.mark.parametrize(
+    "edit",
+    [
+        {},
+        {"SV_GPS_COG": math.nan, "SV_BAT_I": -0.006, "SV_BAT_CONSUMED_MAH": -3.0},  # sentinels
+        {"SV_GPS_VEL": math.nan, "SV_BAT_V": math.nan, "SV_BAT_REMAINING": math.inf},  # not finite
+        {"TV_FAILED_CELL": 2.0, "SV_BAT_FAILED_CELL_V": 2.1, "TV_CUT": 1.0},  # a failed cell, cut off
+        {"TV_CELLS": 12.0, "TV_FAILED_CELL": 11.0, "SV_BAT_FAILED_CELL_V": 3.0, "TV_TEMP": 1e9},
+        {"SV_GPS_SPEED": 1e9, "SV_GPS_COG": -725.25, "SV_BAT_ENERGY_J": 2.5e12, "TV_CELLS": 0.0},
+    ],
+)
+def test_compiled_gps_and_battery_fields_match_the_builders(edit) -> None:
+    """The compiled ticks' HIL_GPS / BATTERY_STATUS (sitl.embedded.gps_battery_fields, from the
+    sample and truth vectors) are the builders' records of ``current_sample``, sentinels included."""
+    import vehicle.sensors as vs
+    from sitl.embedded import gps_battery_fields
+    from sitl.messages import BAT_FIELDS, GPS_FIELDS, battery_status_record, hil_gps_record
+    from sitl.scenario import load_scenario
+    from sitl.simulation import Simulation
+
+    sim = Simulation(load_scenario("hover"))
+    sim.step(100)
+    sensors = sim.sensors
+    sensors.sample(sim.truth())
+    sv, tv = sensors.values, sensors.truth_values
+    sv[vs.SV_GPS_NEW] = sv[vs.SV_BATTERY_NEW] = 1.0
+    for name, value in edit.items():
+        (sv if name.startswith("SV_") else tv)[getattr(vs, name)] = value
+    sample = sensors.current_sample(123_000)
+    gps, bat = np.zeros(GPS_FIELDS, dtype=np.int64), np.zeros(BAT_FIELDS, dtype=np.int64)
+    p = sensors.params
+    assert gps_battery_fields(sv, tv, p.gps_eph_m, p.gps_epv_m, gps, bat)
+    assert hil_gps_record(123_000, p.gps_fix_type, p.gps_satellites, gps) == build_hil_gps(sample)
+    assert battery_status_record(bat) == build_battery_status(sample)
