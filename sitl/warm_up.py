@@ -32,6 +32,7 @@ vehicle); ``wait_for_compiled_ticks(timeout_s)`` (benches, tests).
 
 from __future__ import annotations
 
+import atexit
 import glob
 import os
 import subprocess
@@ -175,6 +176,15 @@ def start_helpers(estimators: Iterable[str] = (DEFAULT_ESTIMATOR,)) -> None:
                                                  stdout=quiet, stderr=quiet))  # fmt: skip
             except OSError:
                 pass  # no helper: this process compiles those itself
+
+
+@atexit.register
+def _stop_helpers() -> None:
+    """Helpers nobody waited for (the command failed before its warm-up, e.g. a bad scenario) are
+    stopped with it, not left compiling (numba writes each cache entry whole, by rename)."""
+    for w in _workers:
+        if w.poll() is None:
+            w.kill()
 
 
 def _join_helpers() -> None:
