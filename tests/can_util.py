@@ -42,10 +42,22 @@ class Listener:
         except BaseException as exc:  # re-raised by close(): the test must not read it as lost frames
             self._error = exc
 
-    def close(self, expect_esc: int, timeout_s: float = 20.0) -> None:
-        """Wait (bounded) until ``expect_esc`` esc.Status messages arrived, then stop the node."""
+    def close(
+        self, expect_esc: int, expect_bat: int = 0, expect_status: int = 0, timeout_s: float = 20.0
+    ) -> None:
+        """Wait (bounded) until ``expect_esc`` esc.Status, ``expect_bat`` BatteryInfo and
+        ``expect_status`` NodeStatus messages arrived, then stop the node.
+
+        Every count a test checks is waited for: the sender sends a tick's BatteryInfo after its
+        esc.Status, so stopping on the esc count alone lost the last BatteryInfo when this thread
+        was slow to read it (10 of 11 on a loaded machine)."""
+        want = {"esc": expect_esc, "bat": expect_bat, "status": expect_status}
         t_end = time.monotonic() + timeout_s
-        while len(self.got["esc"]) < expect_esc and time.monotonic() < t_end and self._thread.is_alive():
+        while (
+            any(len(self.got[k]) < n for k, n in want.items())
+            and time.monotonic() < t_end
+            and self._thread.is_alive()
+        ):
             time.sleep(0.05)
         self._stop.set()
         # dronecan's driver passes spin's timeout to python-can in ms (0.02 s -> 20 s): the receive

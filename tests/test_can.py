@@ -28,7 +28,7 @@ def test_battery_and_esc_status_decode_and_match_the_simulation():
     res = run_scenario(sc, progress=False, taps=[node])
     sim_truth = res.summary
     n_ticks = 51
-    listener.close(expect_esc=4 * n_ticks)
+    listener.close(expect_esc=4 * n_ticks, expect_bat=11, expect_status=2)
     assert node.stats["dropped"] == 0 and node.stats["bus_errors"] == 0
     esc = listener.got["esc"]
     assert len(esc) == 4 * n_ticks
@@ -67,7 +67,7 @@ def test_values_are_the_truth_within_float16(monkeypatch):
 
     sc = load_scenario("hover", {"duration": 0.5})
     run_scenario(sc, progress=False, taps=[node], extra_tasks=[(10, record)])
-    listener.close(expect_esc=4 * 26)
+    listener.close(expect_esc=4 * 26, expect_bat=6, expect_status=1)
     bat = [e.message for e in listener.got["bat"]]
     assert len(bat) == len(seen) == 6
     for m, (v, i, _i_esc, _w) in zip(bat, seen, strict=True):

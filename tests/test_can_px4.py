@@ -85,7 +85,7 @@ def test_taps_in_px4_lockstep(tmp_path, monkeypatch):
     assert samples["bridge"] == backend.stats.hil_sensor_sent == round(250 * DURATION_S)
     assert rec.samples == n50
     assert res.log_rows == round(sc.log.rate_hz * DURATION_S) + 1
-    listener.close(expect_esc=4 * n50)
+    listener.close(expect_esc=4 * n50, expect_bat=round(10 * DURATION_S) + 1)
     esc = [e.message for e in listener.got["esc"]]
     bat = [e.message for e in listener.got["bat"]]
     assert node.stats["dropped"] == 0 and node.stats["bus_errors"] == 0

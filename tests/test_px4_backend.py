@@ -484,7 +484,13 @@ def test_sockets_open_in_start_and_reset_drops_the_peer():
         sim = Simulation(ground_scenario(1.0))
         tick = backend_task(backend, sim)
         si = Px4StandIn(*backend.address, controls=armed([0.4] * 4)).start()
-        for _ in range(10):
+        # free-run at real time until the stand-in's first answer turns lockstep on: it answers from
+        # its own thread, so a fixed 10 ticks (40 ms) was a race on a loaded machine
+        deadline = time.monotonic() + 10.0
+        while not backend._lockstep and time.monotonic() < deadline:
+            tick(sim.time_us)
+            sim.step(4)
+        for _ in range(2):  # in lockstep: each tick waits for its answer
             tick(sim.time_us)
             sim.step(4)
         assert backend._lockstep and sim.armed
