@@ -112,6 +112,23 @@ def poll_until(
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}; last value {last}")
 
 
+def interrupt(proc: subprocess.Popen, timeout_s: float = 60.0) -> tuple[Any, Any]:
+    """Ctrl-C (SIGINT) to a simulator still running, then its (stdout, stderr). Killed after
+    ``timeout_s`` [s], or when the wait itself is cut short (pytest-timeout): never left running,
+    compiling on a core, after its test."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        return proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.communicate()
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+
+
 def stop_px4_and_simulator(
     px4: subprocess.Popen | None, sim: subprocess.Popen, work: Path
 ) -> tuple[str, str, str]:
@@ -124,12 +141,7 @@ def stop_px4_and_simulator(
             px4.wait(20)
         except subprocess.TimeoutExpired:
             px4.kill()
-    sim.send_signal(signal.SIGINT)
-    try:
-        sim_out, sim_err = sim.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        sim.kill()
-        sim_out, sim_err = sim.communicate()
+    sim_out, sim_err = interrupt(sim, 30.0)
     log = work / "px4.log"
     px4_log = log.read_text(errors="replace") if log.exists() else ""
     shutil.rmtree(work, ignore_errors=True)

@@ -8,22 +8,15 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from mavlink_util import free_udp_port, interrupt
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _sitl(*args: str, env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
@@ -32,19 +25,7 @@ def _sitl(*args: str, env: dict[str, str] | None = None) -> subprocess.Popen[byt
 
 
 def _stop(proc: subprocess.Popen[bytes]) -> tuple[int, str, str]:
-    """Ctrl-C, then the exit code and output; killed after 60 s, or when the wait itself is cut short
-    (pytest-timeout): never left compiling on a core after its test."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        out, err = proc.communicate(timeout=60)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-    except BaseException:
-        proc.kill()
-        proc.wait()
-        raise
+    out, err = interrupt(proc, 60.0)
     return proc.returncode, out.decode(errors="replace"), err.decode(errors="replace")
 
 
@@ -67,7 +48,7 @@ def _wait_sim_time(conn, t_s: float, timeout_s: float, proc) -> object:
 def test_bare_run_serves_the_vehicle_on_the_ground_until_stopped(tmp_path):
     """Bare `sitl run` (here --speedup 40 on a test port): after 120 s of sim time the vehicle is
     still served, on the ground, disarmed; Ctrl-C ends it with its summary (exit 130)."""
-    port = _free_port()
+    port = free_udp_port()
     conn = _listener(port)
     out = tmp_path / "summary.json"
     proc = _sitl("run", "--speedup", "40", "--quiet", "--json", str(out), "--mavlink", f"udpout://127.0.0.1:{port}")
@@ -94,7 +75,7 @@ def test_bare_run_serves_the_vehicle_on_the_ground_until_stopped(tmp_path):
 def test_served_run_writes_a_rerun_recording_the_dataframe_api_opens(tmp_path):
     """`sitl run hold --rerun x.rrd` served: the recording holds the flight (its altitude)."""
     rr = pytest.importorskip("rerun")
-    port = _free_port()
+    port = free_udp_port()
     rrd = tmp_path / "served.rrd"
     proc = _sitl("run", "hold", "--speedup", "20", "--duration", "8", "--quiet", "--rerun", str(rrd),
                  "--mavlink", f"udpout://127.0.0.1:{port}")  # fmt: skip
@@ -121,7 +102,7 @@ def _stop_when_done(proc: subprocess.Popen[bytes], timeout_s: float) -> tuple[in
 
 def test_served_bad_params_is_one_line_exit_2():
     """A bad [params] value on a served run: the loader's one line (field, value, range), exit 2."""
-    port = _free_port()
+    port = free_udp_port()
     proc = _sitl("run", "hold", "--quiet", "--set", "params.MIS_TAKEOFF_ALT=-5",
                  "--mavlink", f"udpout://127.0.0.1:{port}")  # fmt: skip
     code, _out, err = _stop_when_done(proc, 60)
@@ -171,7 +152,7 @@ def test_first_run_answers_within_2_s_of_its_first_heartbeat(tmp_path):
     """On an empty compile cache (NUMBA_CACHE_DIR at a fresh folder) the vehicle compiles before it
     speaks: a PARAM_REQUEST_READ sent after the first HEARTBEAT is answered within 2 s, and the run
     said once that it was compiling."""
-    port = _free_port()
+    port = free_udp_port()
     conn = _listener(port)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
     proc = _sitl("run", "--quiet", "--mavlink", f"udpout://127.0.0.1:{port}", env=env)
