@@ -53,7 +53,9 @@ def test_sigkill_loses_only_the_last_seconds_of_parquet_csv_and_rerun(tmp_path):
         _wait_for_rows(pq_path, _journal_rows, 400)  # 8 s of sim at the 50 Hz log rate in the journal
         _wait_for_rows(csv_path, _journal_rows, 400)
         seen_pq, seen_csv = _journal_rows(pq_path), _journal_rows(csv_path)
-        time.sleep(8.0)  # > one block (4 s of sim) even at 0.6 x real time on a loaded machine
+        # a block more on disk (200 rows, 4 s at real time) before the kill, instead of a fixed 8 s
+        _wait_for_rows(pq_path, _journal_rows, seen_pq + 1)
+        _wait_for_rows(csv_path, _journal_rows, seen_csv + 1)
     finally:
         p1.send_signal(signal.SIGKILL)
         p2.send_signal(signal.SIGKILL)
@@ -62,8 +64,8 @@ def test_sigkill_loses_only_the_last_seconds_of_parquet_csv_and_rerun(tmp_path):
     assert not pq_path.exists() and journal_path(pq_path).exists()  # never closed: the journal holds it
     log = read_log(pq_path)  # read_log falls back to the journal of a killed run
     t = log["time_s"]
-    # what was on disk 8 s before the kill is still there, and more came: a block (200 rows, 4 s at
-    # 50 Hz) at a time, so the kill lost at most the last block; no row missing in between
+    # what was on disk a block before the kill is still there, and the block after it: written a
+    # block (200 rows, 4 s at 50 Hz) at a time, so the kill lost at most the last one; no row missing
     assert len(t) > seen_pq and t[0] == 0.0
     assert max(abs(d - 0.02) for d in (t[1:] - t[:-1])) < 1e-9
     n = recover(pq_path)  # the journal becomes the Parquet file
