@@ -13,6 +13,14 @@ from vehicle.airframe import Airframe, load_airframe
 USER_NUMBA_CACHE_DIR = str(default_cache_dir())
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Tests marked ``long`` (tens of seconds alone) first, the rest in their order. Under pytest-xdist
+    (``.ci/run``) a worker takes the next test as it frees up: a long test handed out last kept one
+    worker busy minutes after the other ran out of work (the cold-cache test, alphabetically late);
+    started first, the short tests fill in around it. The order within each kind is kept."""
+    items.sort(key=lambda item: item.get_closest_marker("long") is None)
+
+
 @pytest.fixture(scope="session")
 def iris() -> Airframe:
     """The default airframe."""

@@ -98,6 +98,7 @@ def test_served_hold_takes_off_holds_and_serves_mavlink(tmp_path, capsys):
     assert "scenario      hold" in printed and "max altitude" in printed
 
 
+@pytest.mark.long
 def test_headless_autopilot_run_ends_when_the_flight_is_over(tmp_path):
     """`sitl run endurance --no-serve`: the run ends once the vehicle has flown, landed and disarmed
     (the battery failsafe lands it near 885 s, before the pack's cut-off), not at the scenario's 3600 s

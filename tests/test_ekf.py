@@ -346,6 +346,7 @@ def test_prearm_checks_of_the_estimate():
     assert u.est.prearm_failure() == "GPS horizontal accuracy 2.50 m above EKF2_REQ_EPH 2.00 m"
 
 
+@pytest.mark.long
 def test_served_vehicle_streams_the_ekf_estimate_to_pymavlink():
     import os
 

@@ -55,6 +55,7 @@ def assert_flown_and_landed(summary: dict, min_alt_m: float) -> None:
     assert abs(summary["final_altitude_m"]) < 0.5
 
 
+@pytest.mark.long
 @pytest.mark.timeout(240)
 def test_classic_mission_example_against_sitl_run_serve():
     needs("mavsdk_grpc")

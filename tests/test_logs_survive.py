@@ -44,6 +44,7 @@ def _journal_rows(p: Path) -> int:
     return len(read_log(p)["time_s"])
 
 
+@pytest.mark.long
 @pytest.mark.timeout(300)
 def test_sigkill_loses_only_the_last_seconds_of_parquet_csv_and_rerun(tmp_path):
     pq_path, csv_path, rrd = tmp_path / "f.parquet", tmp_path / "f.csv", tmp_path / "f.rrd"

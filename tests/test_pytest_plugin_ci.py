@@ -116,6 +116,7 @@ def _junit(path: Path) -> ET.Element:
     return root
 
 
+@pytest.mark.long
 def test_example_user_test_passes_with_the_workflow_options(
     pytester: pytest.Pytester, workflow: dict
 ) -> None:

@@ -45,6 +45,7 @@ def _wait_sim_time(conn, t_s: float, timeout_s: float, proc) -> object:
     return None
 
 
+@pytest.mark.long
 def test_bare_run_serves_the_vehicle_on_the_ground_until_stopped(tmp_path):
     """Bare `sitl run` (here --speedup 40 on a test port): after 120 s of sim time the vehicle is
     still served, on the ground, disarmed; Ctrl-C ends it with its summary (exit 130)."""
@@ -148,6 +149,7 @@ def test_headless_tlog_is_what_a_ground_station_would_have_received(tmp_path):
         assert stamp - t0 == pytest.approx(boot - b0, abs=0.002)  # stamped in sim time
 
 
+@pytest.mark.long
 def test_first_run_answers_within_2_s_of_its_first_heartbeat(tmp_path):
     """On an empty compile cache (NUMBA_CACHE_DIR at a fresh folder) the vehicle compiles before it
     speaks: a PARAM_REQUEST_READ sent after the first HEARTBEAT is answered within 2 s, and the run

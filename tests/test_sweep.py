@@ -132,6 +132,7 @@ def test_latin_hypercube_one_point_per_stratum_and_seeded(tmp_path):
     assert gusts == [c.values["wind.gust_std_m_s"] for c in cases[5:]]
 
 
+@pytest.mark.long
 def test_sweep_runs_records_failures_and_resumes(tmp_path):
     """A local cluster runs it; a failing case is a row; the table is a row per case; a re-run on an
     existing scheduler (``--scheduler``) skips what is done and runs only what an interruption lost."""
@@ -179,6 +180,7 @@ def test_sweep_runs_records_failures_and_resumes(tmp_path):
     assert {k: rerun[0][k] for k in keys} == {k: table[0][k] for k in keys}  # same case, same figures
 
 
+@pytest.mark.long
 def test_cli_sweep_writes_table_and_figures(tmp_path):
     p = _write(tmp_path, '[vary]\n"payload.mass_kg" = [0.0, 0.4]\n[requirements]\nflight_time_min = 10\n')
     report = tmp_path / "sweep.html"
