@@ -12,7 +12,11 @@ top-level compile (what the process or thread asked for; the nested callees insi
 start after the launch and its wall time, then the functions compiled in more than one process or
 more than once (a wasted compile), and the slowest functions by exclusive compile time.
 
-    python bench/first_ready.py [--tree DIR] [--timeout S] [--phases]
+``--answer-window S`` keeps asking after the first answer, for S seconds (the compiled fast path
+compiles in the background meanwhile on an empty cache): a PARAM_REQUEST_READ by index every 0.1 s,
+and prints how long the answers took (p50, p99, max, and how many took over 2 s or never came).
+
+    python bench/first_ready.py [--tree DIR] [--timeout S] [--phases] [--answer-window S]
 """
 
 from __future__ import annotations
@@ -41,11 +45,40 @@ def free_port() -> int:
 TRACE_SITE = Path(__file__).resolve().parent / "compile_trace"
 
 
+def answer_times(listener, window_s: float, param_count: int) -> list[float]:
+    """Answer time [s] of each PARAM_REQUEST_READ sent by index every 0.1 s for ``window_s``
+    (inf: no answer within 5 s of the window's end). The index walks through the ``param_count``
+    parameters, so an answer names its request (an index comes round again only after
+    ``param_count`` / 10 s)."""
+    sent: list[float] = []
+    answered: dict[int, float] = {}
+    t0 = time.perf_counter()
+    next_send = 0.0
+    while time.perf_counter() - t0 < window_s + 5.0:
+        now = time.perf_counter()
+        if now >= next_send and now - t0 < window_s:
+            listener.mav.param_request_read_send(1, 1, b"", len(sent) % param_count)
+            sent.append(now)
+            next_send = now + 0.1
+        m = listener.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.02)
+        if m is not None:
+            latest = max(k for k in range(len(sent)) if k % param_count == m.param_index % param_count)
+            answered.setdefault(latest, time.perf_counter() - sent[latest])
+        if len(answered) == len(sent) and now - t0 >= window_s:
+            break
+    return [answered.get(k, float("inf")) for k in range(len(sent))]
+
+
 def measure(
-    tree: Path, cache_dir: Path, timeout_s: float = 120.0, trace_dir: Path | None = None
-) -> tuple[float, float, str, float]:
+    tree: Path,
+    cache_dir: Path,
+    timeout_s: float = 120.0,
+    trace_dir: Path | None = None,
+    window_s: float = 0.0,
+) -> tuple[float, float, str, float, list[float]]:
     """(start -> first heartbeat [s], first heartbeat -> PARAM_VALUE [s], stderr's first line,
-    the start's wall clock [s since the epoch]). ``trace_dir``: compile traces written there."""
+    the start's wall clock [s since the epoch], the answer times of ``answer_times`` over
+    ``window_s`` after the first answer). ``trace_dir``: compile traces written there."""
     from pymavlink import mavutil
 
     port = free_port()
@@ -60,6 +93,7 @@ def measure(
     epoch0 = time.time()
     proc = subprocess.Popen(cmd, cwd=tree, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     hb_s = answer_s = float("nan")
+    answers: list[float] = []
     try:
         while time.perf_counter() - t0 < timeout_s:
             m = listener.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
@@ -77,6 +111,8 @@ def measure(
             if m is not None:
                 answer_s = time.perf_counter() - t_hb
                 break
+        if window_s > 0 and m is not None:
+            answers = answer_times(listener, window_s, m.param_count)
     finally:
         proc.send_signal(2)
         try:
@@ -86,7 +122,20 @@ def measure(
             _, err = proc.communicate()
         listener.close()
     first = next((ln for ln in err.decode(errors="replace").splitlines() if "compil" in ln.lower()), "")
-    return hb_s, answer_s, first, epoch0
+    return hb_s, answer_s, first, epoch0, answers
+
+
+def print_answers(answers: list[float], window_s: float) -> None:
+    """The answer-time figures of ``--answer-window``."""
+    ms = sorted(a * 1e3 for a in answers)
+    if not ms:
+        print(f"  answers over the next {window_s:.0f} s: none asked")
+        return
+    p = lambda q: ms[min(len(ms) - 1, int(q * len(ms)))]  # noqa: E731
+    late = sum(1 for a in answers if a > 2.0)
+    lost = sum(1 for a in answers if a == float("inf"))
+    print(f"  answers over the next {window_s:.0f} s: {len(ms)} asked, p50 {p(0.5):.1f} ms,"
+          f" p99 {p(0.99):.1f} ms, max {ms[-1]:.1f} ms; over 2 s: {late}, never: {lost}")  # fmt: skip
 
 
 def print_phases(trace_dir: Path, epoch0: float, hb_s: float) -> None:
@@ -122,15 +171,21 @@ def main() -> None:
     ap.add_argument("--tree", default=os.environ.get("PYTHONPATH", str(ROOT)).split(os.pathsep)[0])
     ap.add_argument("--timeout", type=float, default=120.0, help="[s] to wait for each (a loaded machine)")
     ap.add_argument("--phases", action="store_true", help="trace the empty-cache run's compiles")
+    ap.add_argument("--answer-window", type=float, default=0.0, metavar="S",
+                    help="[s] keep asking after the first answer and time every answer")  # fmt: skip
     args = ap.parse_args()
     tree = Path(args.tree).resolve()
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache, \
             tempfile.TemporaryDirectory(prefix="compile-trace-") as trace:  # fmt: skip
         for label in ("empty cache", "warm cache"):
             traced = Path(trace) if args.phases and label == "empty cache" else None
-            hb, answer, notice, epoch0 = measure(tree, Path(cache), args.timeout, traced)
+            hb, answer, notice, epoch0, answers = measure(
+                tree, Path(cache), args.timeout, traced, args.answer_window
+            )
             print(f"{label:<12} first heartbeat {hb:6.2f} s after start; PARAM_VALUE {answer:6.2f} s after it"
                   + (f"   ({notice.strip()})" if notice else ""))  # fmt: skip
+            if args.answer_window > 0:
+                print_answers(answers, args.answer_window)
             if traced is not None:
                 print_phases(traced, epoch0, hb)
     print(f"tree {tree}; load average {os.getloadavg()[0]:.2f}")
