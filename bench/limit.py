@@ -19,7 +19,7 @@ hover command computed in the loop: no Python per call, the like-for-like compar
 endurance flight (``sitl endurance``: autopilot, sensors, monitor), and prints each as a fraction
 of the limit.
 
-    python bench/limit.py [--sim-seconds 120] [--repeat 3] [--no-flight] [--estimator ekf|truth]
+    python bench/limit.py [--sim-seconds 120] [--repeat 5] [--no-flight] [--estimator ekf|truth]
 """
 
 from __future__ import annotations
@@ -71,6 +71,8 @@ from vehicle.layout import (  # noqa: E402
 
 N_STATES = 24
 N_MECH = 17
+FLIGHT_SIM_S = float("nan")  # the last timed flight's length [s]
+LIMIT_REPEATS = 3  # limit-kernel flights before and after each timed part (see main)
 
 
 @njit(cache=True, inline="always")
@@ -337,51 +339,75 @@ def time_flight(estimator: str | None = None) -> tuple[float, float]:
     scenario = load_scenario("endurance", over)
     t0 = time.process_time()
     res = run_endurance(scenario)
-    return res.sim_time_s, time.process_time() - t0
+    cpu = time.process_time() - t0
+    global FLIGHT_SIM_S
+    FLIGHT_SIM_S = res.sim_time_s
+    return res.sim_time_s, cpu
+
+
+def _median(values: list[float]) -> float:
+    v = sorted(values)
+    return 0.5 * (v[(len(v) - 1) // 2] + v[len(v) // 2])
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sim-seconds", type=float, default=120.0, help="hover length [s]")
-    parser.add_argument("--repeat", type=int, default=3, help="best of N (the machine may be shared)")
+    parser.add_argument("--repeat", type=int, default=5, help="rounds (the machine may be shared)")
     parser.add_argument("--no-flight", action="store_true", help="skip the endurance flight")
     parser.add_argument(
         "--estimator", choices=("ekf", "truth"), default=None, help="the flight's (absent: the default)"
     )
     args = parser.parse_args()
+    if not (args.repeat >= 1 and math.isfinite(args.sim_seconds) and 1.0 <= args.sim_seconds <= 3600.0):
+        parser.error("--repeat must be >= 1 and --sim-seconds in [1, 3600]")
+    from sitl.autopilot.estimator import DEFAULT_ESTIMATOR
+
+    est = args.estimator or DEFAULT_ESTIMATOR
     print(machine_line() + f"; load average {os.getloadavg()[0]:.2f}")
-    print("real-time factors per CPU second (process time, best of the repeats, interleaved)")
+    # this shared VM's speed drifts by up to 2x within seconds (the limit kernel's own 120 s hover,
+    # timed 60 times in a row on a quiet machine: 1570x .. 3090x), so a ratio of parts timed far apart
+    # (best of each, as this script first did) moved 26-52 % from run to run. Each part is timed
+    # between two flights of the limit kernel and taken against their mean, and the median of the
+    # rounds is printed with the range
+    print(f"real-time factors per CPU second (process time); each part against the limit kernel flown just"
+          f" before and after it; median of {args.repeat} rounds [min .. max]")  # fmt: skip
     sec = args.sim_seconds
-    lim = min(time_limit(sec) for _ in range(args.repeat))
-    ker = min(time_kernel(sec) for _ in range(args.repeat))
-    loop = min(time_kernel_loop(sec) for _ in range(args.repeat))
-    lim = min(lim, *(time_limit(sec) for _ in range(args.repeat)))
-    ker = min(ker, *(time_kernel(sec) for _ in range(args.repeat)))
-    loop = min(loop, *(time_kernel_loop(sec) for _ in range(args.repeat)))
-    rtf_lim, rtf_ker, rtf_loop = sec / lim, sec / ker, sec / loop
+    rounds: list[dict[str, float]] = []
+    for _ in range(args.repeat):
+        r: dict[str, float] = {}
+        limits = [sec / (sum(time_limit(sec) for _ in range(LIMIT_REPEATS)) / LIMIT_REPEATS)]
+        parts = [("kernel", lambda: sec / time_kernel(sec)), ("loop", lambda: sec / time_kernel_loop(sec))]
+        if not args.no_flight:
+            parts.append(("flight", lambda: (lambda f: f[0] / f[1])(time_flight(args.estimator))))
+        for key, run in parts:
+            r[key] = run()
+            limits.append(sec / (sum(time_limit(sec) for _ in range(LIMIT_REPEATS)) / LIMIT_REPEATS))
+            r[key + "_pct"] = 100 * r[key] / (0.5 * (limits[-2] + limits[-1]))
+        r["limit"] = _median(limits)
+        rounds.append(r)
+
+    def figure(key: str) -> str:
+        rtf = _median([r[key] for r in rounds])
+        pct = [r[key + "_pct"] for r in rounds]
+        return (f"real-time factor {rtf:.0f}x = {_median(pct):.1f} % of the limit "
+                f"[{min(pct):.1f} .. {max(pct):.1f}]")  # fmt: skip
+
+    rtf_lim = _median([r["limit"] for r in rounds])
+    lims = [r["limit"] for r in rounds]
     print(
         f"limit kernel   {N_STATES}-state iris hover, 1 kHz, {sec:.0f} s: "
-        f"{sec * 1000 / lim:,.0f} steps/s, real-time factor {rtf_lim:.0f}x"
+        f"{rtf_lim * 1000:,.0f} steps/s, real-time factor {rtf_lim:.0f}x [{min(lims):.0f} .. {max(lims):.0f}]"
     )
+    print(f"physics alone  vehicle.kernel as bench/rtf.py runs it: {figure('kernel')} (target >= 30 %)")
     print(
-        f"physics alone  vehicle.kernel as bench/rtf.py runs it: real-time factor {rtf_ker:.0f}x "
-        f"= {100 * rtf_ker / rtf_lim:.1f} % of the limit (target >= 30 %)"
-    )
-    print(
-        f"physics alone  vehicle.kernel's step in one compiled loop, hover command computed in it "
-        f"(as the limit kernel): real-time factor {rtf_loop:.0f}x "
-        f"= {100 * rtf_loop / rtf_lim:.1f} % of the limit"
+        "physics alone  vehicle.kernel's step in one compiled loop, hover command computed in it "
+        f"(as the limit kernel): {figure('loop')}"
     )
     if not args.no_flight:
-        from sitl.autopilot.estimator import DEFAULT_ESTIMATOR
-
-        est = args.estimator or DEFAULT_ESTIMATOR
-        runs = (time_flight(args.estimator) for _ in range(max(1, args.repeat - 1)))
-        sim_s, cpu = min(runs, key=lambda r: r[1] / r[0])
-        rtf = sim_s / cpu
         print(
-            f"flight         sitl endurance ({est} estimator, autopilot, sensors, monitor), {sim_s:.0f} s: "
-            f"real-time factor {rtf:.0f}x = {100 * rtf / rtf_lim:.1f} % of the limit (target >= 15 %)"
+            f"flight         sitl endurance ({est} estimator, autopilot, sensors, monitor), "
+            f"{FLIGHT_SIM_S:.0f} s: {figure('flight')} (target >= 15 %)"
         )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
