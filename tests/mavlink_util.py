@@ -63,6 +63,19 @@ def wait_for(
     return None
 
 
+def reading_until(conn: Any, cond: Callable[[], bool], timeout: float) -> bool:
+    """Read (and drop) what ``conn`` receives until ``cond()`` holds or ``timeout`` [s] passes; whether
+    it held. A wait that sleeps instead lets a served vehicle's streams fill the socket's receive
+    buffer (212,992 bytes here: full, with 446 datagrams dropped, after the 2-6 s climb of
+    test_mavlink_edge at --speedup 5), and the kernel then drops the next COMMAND_ACK too."""
+    deadline = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() >= deadline:
+            return False
+        conn.recv_match(blocking=True, timeout=0.05)
+    return True
+
+
 def command_long(conn: Any, cmd: int, *params: float, target_system: int = 1, timeout: float = 10.0) -> Any:
     """Send COMMAND_LONG ``cmd`` to ``target_system``/1 (params padded with 0) and wait for its ACK."""
     p = list(params) + [0.0] * (7 - len(params))

@@ -12,7 +12,7 @@ import math
 import time
 
 import pytest
-from mavlink_util import free_udp_port, wait_for
+from mavlink_util import free_udp_port, reading_until, wait_for
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 from test_mavlink_handlers import GCS_COMP, GCS_SYS, HOME, Harness, of_type
@@ -297,16 +297,12 @@ def test_served_vehicle_survives_the_issue_packets_and_keeps_holding():
         try:
             m.mav.heartbeat_send(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             assert wait_for(m, "HEARTBEAT", timeout=20) is not None
-            until = time.monotonic() + 30
-            while v.autopilot.status.gps_fix_type < 3 and time.monotonic() < until:
-                time.sleep(0.1)
+            reading_until(m, lambda: v.autopilot.status.gps_fix_type >= 3, 30)
             m.mav.command_long_send(1, 1, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
             assert _ack(m, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM).result == ACCEPTED
             m.mav.command_long_send(1, 1, mavlink2.MAV_CMD_NAV_TAKEOFF, 0, NAN, 0, 0, NAN, NAN, NAN, 10.0)
             assert _ack(m, mavlink2.MAV_CMD_NAV_TAKEOFF).result == ACCEPTED
-            until = time.monotonic() + 30
-            while -v.sim.truth().position_ned_m[2] < 9.5 and time.monotonic() < until:
-                time.sleep(0.1)
+            reading_until(m, lambda: -v.sim.truth().position_ned_m[2] >= 9.5, 30)
             # offboard at the current position (a stream, as MAVSDK does), then vx = inf
             mask = 2552
             for _ in range(10):
@@ -315,14 +311,17 @@ def test_served_vehicle_survives_the_issue_packets_and_keeps_holding():
             m.mav.command_long_send(1, 1, mavlink2.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
             assert _ack(m, mavlink2.MAV_CMD_DO_SET_MODE).result == ACCEPTED
             t_end = time.monotonic() + 2.0
+            refused = False  # read while sending: the streams must not fill the socket (reading_until)
             while time.monotonic() < t_end:
                 m.mav.set_position_target_local_ned_send(0, 1, 1, 1, 2503, 0, 0, 0, INF, 0, 0, 0, 0, 0, 0, 0)
                 m.mav.set_position_target_local_ned_send(
                     0, 1, 1, 1, mask, INF, 0, -10, 0, 0, 0, 0, 0, 0, 0, 0
                 )
                 m.mav.set_position_target_local_ned_send(0, 1, 1, 1, mask, 0, 0, -10, 0, 0, 0, 0, 0, 0, 0, 0)
-                time.sleep(0.02)
-            assert wait_for(m, "STATUSTEXT", lambda s: "holding the last one" in s.text, 5) is not None
+                text = m.recv_match(type="STATUSTEXT", blocking=True, timeout=0.02)
+                refused = refused or (text is not None and "holding the last one" in text.text)
+            refused = refused or wait_for(m, "STATUSTEXT", lambda s: "holding the last one" in s.text, 5)
+            assert refused
             # DO_SET_HOME lat 300 (COMMAND_LONG and INT): DENIED, the process lives on
             m.mav.command_long_send(1, 1, mavlink2.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 0, 300, 8.5, 488)
             assert _ack(m, mavlink2.MAV_CMD_DO_SET_HOME).result == DENIED

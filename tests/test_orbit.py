@@ -7,11 +7,10 @@ from __future__ import annotations
 
 import math
 import os
-import time
 
 import numpy as np
 import pytest
-from mavlink_util import free_udp_port, wait_for
+from mavlink_util import free_udp_port, reading_until, wait_for
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 from test_autopilot import HOLD, LAND, Flight  # the real Simulation + Autopilot harness
@@ -206,9 +205,7 @@ def test_pymavlink_do_orbit_command_int_accepted_in_flight():
             ack = orbit_int(5.0, alt + 6.0)
             assert ack is not None and ack.result == MAV_RESULT_DENIED  # on the ground
             assert wait_for(m, "STATUSTEXT", lambda s: "Orbit denied" in s.text) is not None
-            until = time.monotonic() + 30
-            while v.autopilot.status.gps_fix_type < 3 and time.monotonic() < until:
-                time.sleep(0.1)
+            reading_until(m, lambda: v.autopilot.status.gps_fix_type >= 3, 30)
             m.mav.command_long_send(1, 1, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
             assert _ack(m, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM).result == MAV_RESULT_ACCEPTED
             m.mav.command_long_send(1, 1, mavlink2.MAV_CMD_NAV_TAKEOFF, 0, *[NAN] * 7)
