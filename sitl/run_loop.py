@@ -414,13 +414,15 @@ def status_line(vehicle: Vehicle) -> str:
     """The live status of a served vehicle: time, mode, armed, altitude, battery V / A / %."""
     sim = vehicle.sim
     t = sim.truth()
+    # rounded as shown, then + 0.0: a vehicle standing at z = +0.0 (or 1 cm below 0) read "alt -0.0 m"
+    alt_m = round(-t.position_ned_m[2], 1) + 0.0
     ap = vehicle.autopilot
     if ap is None:
-        return f"t {sim.time_us * 1e-6:8.1f} s  alt {-t.position_ned_m[2]:6.1f} m"
+        return f"t {sim.time_us * 1e-6:8.1f} s  alt {alt_m:6.1f} m"
     s = ap.status
     return (
         f"t {sim.time_us * 1e-6:8.1f} s  {s.mode_name:<8} {'ARMED   ' if s.armed else 'disarmed'}  "
-        f"alt {-t.position_ned_m[2]:6.1f} m  "
+        f"alt {alt_m:6.1f} m  "
         f"battery {t.battery_voltage_v:5.2f} V {t.battery_current_a:6.2f} A {s.battery_remaining_pct:5.1f} %"
     )
 
