@@ -301,9 +301,11 @@ def mix(
     tmax = g[G_TMAX]
     tx, ty, tz = torque[0] / tmax, torque[1] / tmax, torque[2] / tmax
     total = thrust * n
-    a = np.empty(n)
-    y = np.empty(n)
-    t = np.empty(n)
+    # roll/pitch, yaw and collective shares per motor: one allocation
+    ayt = np.empty(3 * n)
+    a = ayt[:n]
+    y = ayt[n : 2 * n]
+    t = ayt[2 * n :]
     for i in range(n):
         a[i] = alloc[i, 0] * tx + alloc[i, 1] * ty
         y[i] = alloc[i, 2] * tz
@@ -403,18 +405,16 @@ def inner_loop(
     out: np.ndarray,
 ) -> None:
     """One 250 Hz step: attitude (unless ``use_rate_sp``) -> rate -> mixer -> ``out`` motor commands."""
-    rate_sp = np.empty(3)
+    # the rate and torque set-points are computed in their slots of ``st`` (views: nothing allocated
+    # per step; no callee writes another slot they read)
+    rate_sp = st[S_RATE_SP : S_RATE_SP + 3]
     if use_rate_sp:
         for k in range(3):
             rate_sp[k] = rate_sp_in[k]
     else:
         attitude_control(q, q_sp, yaw_rate_ff, g, rate_sp)
-    for k in range(3):
-        st[S_RATE_SP + k] = rate_sp[k]
-    torque = np.empty(3)
+    torque = st[S_TORQUE : S_TORQUE + 3]
     rate_control(rates, rate_sp, g, st, dt, torque)
-    for k in range(3):
-        st[S_TORQUE + k] = torque[k]
     mix(torque, thrust, alloc, g, st, out)
 
 
@@ -504,7 +504,9 @@ def position_control(
     An axis whose ``pos_sp`` is NaN is velocity-controlled from ``vel_ff`` (NaN = 0). Writes the
     attitude setpoint into ``q_sp`` and returns the collective thrust (normalized 0..1).
     """
-    vsp = np.empty(3)
+    # the velocity and acceleration set-points are computed in their slots of ``st`` (views: nothing
+    # allocated per step); the previous step's acceleration is read before its slot is written
+    vsp = st[P_VEL_SP : P_VEL_SP + 3]
     for k in range(3):
         ff = vel_ff[k] if vel_ff[k] == vel_ff[k] else 0.0
         if pos_sp[k] == pos_sp[k]:
@@ -523,7 +525,7 @@ def position_control(
     hover = g[G_THR_HOVER]
     thr_min, thr_max = g[G_THR_MIN], g[G_THR_MAX]
     # saturation of the previous step's thrust for the integrators
-    acc = np.empty(3)
+    acc = st[P_ACC_SP : P_ACC_SP + 3]
     for k in range(3):
         dmeas = (vel[k] - st[P_VEL_PREV + k]) / dt if init else 0.0
         st[P_VEL_PREV + k] = vel[k]
@@ -549,7 +551,6 @@ def position_control(
         st[P_VEL_TERMS + 3 * k] = kp * err
         st[P_VEL_TERMS + 3 * k + 1] = st[P_VEL_INT + k]
         st[P_VEL_TERMS + 3 * k + 2] = d
-        st[P_VEL_SP + k] = vsp[k]
     st[P_INIT] = 1.0
     # acceleration -> thrust vector (PX4 _accelerationControl) with the tilt limit
     bz0, bz1, bz2 = -acc[0], -acc[1], grav
@@ -566,6 +567,4 @@ def position_control(
     # the maximum thrust leaves the vertical component first
     if -collective > thr_max:
         collective = -thr_max
-    for k in range(3):
-        st[P_ACC_SP + k] = acc[k]
     return thrust_to_attitude(bz0 * collective, bz1 * collective, bz2 * collective, yaw_sp, q_sp)

@@ -327,93 +327,162 @@ def set_attitude(e: np.ndarray, q: np.ndarray, sigma_rad: float) -> None:
 
 
 @njit
+def _rot_elements(e: np.ndarray) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """The elements of :func:`_rot` (row-major), as scalars: the same floats, nothing allocated."""
+    w, x, y, z = e[E_Q], e[E_Q + 1], e[E_Q + 2], e[E_Q + 3]
+    return (
+        1 - 2 * (y * y + z * z),
+        2 * (x * y - w * z),
+        2 * (x * z + w * y),
+        2 * (x * y + w * z),
+        1 - 2 * (x * x + z * z),
+        2 * (y * z - w * x),
+        2 * (x * z - w * y),
+        2 * (y * z + w * x),
+        1 - 2 * (x * x + y * y),
+    )
+
+
+@njit
+def _fp_rows(
+    p: np.ndarray, ft: np.ndarray, i: int, fa0: float, fa1: float, fa2: float, fva0: float, fva1: float,
+    fva2: float, fvb0: float, fvb1: float, fvb2: float, dt: float,
+) -> None:  # fmt: skip
+    """Rows ``DTH + i``, ``DV + i``, ``DP + i``, ``DBG + i``, ``DBA + i`` of F P into the columns of
+    ``ft`` = (F P)^T, from row ``i`` of F's blocks fa, fva, fvb (see :func:`_predict`).
+
+    Each element sums the terms of the dense product that skips F's zeros, in F's column order,
+    from 0.0 (the same floats); the column index runs innermost, over P's contiguous rows."""
+    mdt = -dt
+    for j in range(N_ERR):
+        acc = 0.0  # dθ row: fa, then -dt at dbg
+        if fa0 != 0.0:
+            acc += fa0 * p[DTH, j]
+        if fa1 != 0.0:
+            acc += fa1 * p[DTH + 1, j]
+        if fa2 != 0.0:
+            acc += fa2 * p[DTH + 2, j]
+        ft[j, DTH + i] = acc + mdt * p[DBG + i, j]
+        acc = 0.0  # dv row: fva, 1 at dv, fvb
+        if fva0 != 0.0:
+            acc += fva0 * p[DTH, j]
+        if fva1 != 0.0:
+            acc += fva1 * p[DTH + 1, j]
+        if fva2 != 0.0:
+            acc += fva2 * p[DTH + 2, j]
+        acc += p[DV + i, j]
+        if fvb0 != 0.0:
+            acc += fvb0 * p[DBA, j]
+        if fvb1 != 0.0:
+            acc += fvb1 * p[DBA + 1, j]
+        if fvb2 != 0.0:
+            acc += fvb2 * p[DBA + 2, j]
+        ft[j, DV + i] = acc
+        ft[j, DP + i] = (0.0 + dt * p[DV + i, j]) + p[DP + i, j]  # dp row: dt at dv, 1 at dp
+        ft[j, DBG + i] = 0.0 + p[DBG + i, j]
+        ft[j, DBA + i] = 0.0 + p[DBA + i, j]
+
+
+@njit
+def _fpft_rows(
+    p: np.ndarray, ft: np.ndarray, jj: int, fa0: float, fa1: float, fa2: float, fva0: float, fva1: float,
+    fva2: float, fvb0: float, fvb1: float, fvb2: float, dt: float,
+) -> None:  # fmt: skip
+    """Elements (i, j <= i) and (j, i) of F P F^T = (F P) F^T for the rows j = ``DTH + jj``,
+    ``DV + jj`` of F into ``p``, from ``ft`` = (F P)^T: the sums of the dense product that skips F's
+    zeros, in F's column order, from 0.0; ``i`` innermost, over ``ft``'s contiguous rows."""
+    mdt = -dt
+    j = DTH + jj
+    for i in range(j + 1):
+        acc = 0.0
+        if fa0 != 0.0:
+            acc += ft[DTH, i] * fa0
+        if fa1 != 0.0:
+            acc += ft[DTH + 1, i] * fa1
+        if fa2 != 0.0:
+            acc += ft[DTH + 2, i] * fa2
+        acc += ft[DBG + jj, i] * mdt
+        p[i, j] = acc
+        p[j, i] = acc
+    j = DV + jj
+    for i in range(j + 1):
+        acc = 0.0
+        if fva0 != 0.0:
+            acc += ft[DTH, i] * fva0
+        if fva1 != 0.0:
+            acc += ft[DTH + 1, i] * fva1
+        if fva2 != 0.0:
+            acc += ft[DTH + 2, i] * fva2
+        acc += ft[DV + jj, i]
+        if fvb0 != 0.0:
+            acc += ft[DBA, i] * fvb0
+        if fvb1 != 0.0:
+            acc += ft[DBA + 1, i] * fvb1
+        if fvb2 != 0.0:
+            acc += ft[DBA + 2, i] * fvb2
+        p[i, j] = acc
+        p[j, i] = acc
+
+
+@njit
 def _predict(e: np.ndarray, g: np.ndarray, f: np.ndarray, dt: float) -> None:
     """Strapdown and covariance prediction over ``dt`` [s] with gyro ``g`` and specific force ``f``."""
-    r = np.empty((3, 3))
-    _rot(e, r)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot_elements(e)
     wx, wy, wz = g[0] - e[E_BG], g[1] - e[E_BG + 1], g[2] - e[E_BG + 2]
     ax, ay, az = f[0] - e[E_BA], f[1] - e[E_BA + 1], f[2] - e[E_BA + 2]
     e[E_RATES], e[E_RATES + 1], e[E_RATES + 2] = wx, wy, wz
     e[E_ACCEL], e[E_ACCEL + 1], e[E_ACCEL + 2] = ax, ay, az
-    an = np.empty(3)
-    for i in range(3):
-        an[i] = r[i, 0] * ax + r[i, 1] * ay + r[i, 2] * az
-    an[2] += GRAVITY
-    for i in range(3):
-        e[E_POS + i] += e[E_VEL + i] * dt + 0.5 * an[i] * dt * dt
-        e[E_VEL + i] += an[i] * dt
+    an0 = r00 * ax + r01 * ay + r02 * az
+    an1 = r10 * ax + r11 * ay + r12 * az
+    an2 = r20 * ax + r21 * ay + r22 * az
+    an2 += GRAVITY
+    e[E_POS] += e[E_VEL] * dt + 0.5 * an0 * dt * dt
+    e[E_VEL] += an0 * dt
+    e[E_POS + 1] += e[E_VEL + 1] * dt + 0.5 * an1 * dt * dt
+    e[E_VEL + 1] += an1 * dt
+    e[E_POS + 2] += e[E_VEL + 2] * dt + 0.5 * an2 * dt * dt
+    e[E_VEL + 2] += an2 * dt
     _rotate_q(e, wx * dt, wy * dt, wz * dt)
     # error dynamics F = I + A dt:
     #   dθ' = -[w]x dθ - dbg ; dv' = -R [a]x dθ - R dba ; dp' = dv
     # F's blocks that are not 0 or ±I dt: fa = I - [w]x dt (rows dθ, columns dθ), fva = -R [a]x dt
-    # (rows dv, columns dθ), fvb = -R dt (rows dv, columns dba)
-    fa = np.empty((3, 3))
-    fa[0, 0], fa[0, 1], fa[0, 2] = 1.0, wz * dt, -wy * dt
-    fa[1, 0], fa[1, 1], fa[1, 2] = -wz * dt, 1.0, wx * dt
-    fa[2, 0], fa[2, 1], fa[2, 2] = wy * dt, -wx * dt, 1.0
-    fva = np.empty((3, 3))
-    fvb = np.empty((3, 3))
-    # R [a]x, with [a]x = [[0,-az,ay],[az,0,-ax],[-ay,ax,0]]
-    for i in range(3):
-        ra0 = r[i, 1] * az - r[i, 2] * ay
-        ra1 = -r[i, 0] * az + r[i, 2] * ax
-        ra2 = r[i, 0] * ay - r[i, 1] * ax
-        fva[i, 0], fva[i, 1], fva[i, 2] = -ra0 * dt, -ra1 * dt, -ra2 * dt
-        for j in range(3):
-            fvb[i, j] = -r[i, j] * dt
+    # (rows dv, columns dθ), fvb = -R dt (rows dv, columns dba), passed row by row as scalars;
+    # R [a]x row i, with [a]x = [[0,-az,ay],[az,0,-ax],[-ay,ax,0]]:
+    #   (ri1 az - ri2 ay, -ri0 az + ri2 ax, ri0 ay - ri1 ax)
     p = e[E_P : E_P + N_ERR * N_ERR].reshape((N_ERR, N_ERR))
     # F P F^T on F's structure. Each element sums exactly the terms of the dense product that skips
     # the zeros of F, in F's column order, from 0.0: the same floats as that product, at a fraction
-    # of its cost (it was a third of the estimator's time)
-    fp = np.empty((N_ERR, N_ERR))  # F P
-    mdt = -dt
-    for j in range(N_ERR):
-        for i in range(3):  # dθ rows: fa, then -dt at dbg
-            acc = 0.0
-            for k in range(3):
-                if fa[i, k] != 0.0:
-                    acc += fa[i, k] * p[DTH + k, j]
-            fp[DTH + i, j] = acc + mdt * p[DBG + i, j]
-            acc = 0.0  # dv rows: fva, 1 at dv, fvb
-            for k in range(3):
-                if fva[i, k] != 0.0:
-                    acc += fva[i, k] * p[DTH + k, j]
-            acc += p[DV + i, j]
-            for k in range(3):
-                if fvb[i, k] != 0.0:
-                    acc += fvb[i, k] * p[DBA + k, j]
-            fp[DV + i, j] = acc
-            fp[DP + i, j] = (0.0 + dt * p[DV + i, j]) + p[DP + i, j]  # dp rows: dt at dv, 1 at dp
-            fp[DBG + i, j] = 0.0 + p[DBG + i, j]
-            fp[DBA + i, j] = 0.0 + p[DBA + i, j]
+    # of its cost (it was a third of the estimator's time). F P is kept transposed so that both
+    # products run over contiguous rows; the blocks of F as scalars: one allocation per prediction
+    ft = np.empty((N_ERR, N_ERR))  # (F P)^T
+    fa00, fa01, fa02 = 1.0, wz * dt, -wy * dt
+    fa10, fa11, fa12 = -wz * dt, 1.0, wx * dt
+    fa20, fa21, fa22 = wy * dt, -wx * dt, 1.0
+    v00, v01, v02 = -(r01 * az - r02 * ay) * dt, -(-r00 * az + r02 * ax) * dt, -(r00 * ay - r01 * ax) * dt
+    v10, v11, v12 = -(r11 * az - r12 * ay) * dt, -(-r10 * az + r12 * ax) * dt, -(r10 * ay - r11 * ax) * dt
+    v20, v21, v22 = -(r21 * az - r22 * ay) * dt, -(-r20 * az + r22 * ax) * dt, -(r20 * ay - r21 * ax) * dt
+    b00, b01, b02 = -r00 * dt, -r01 * dt, -r02 * dt
+    b10, b11, b12 = -r10 * dt, -r11 * dt, -r12 * dt
+    b20, b21, b22 = -r20 * dt, -r21 * dt, -r22 * dt
+    _fp_rows(p, ft, 0, fa00, fa01, fa02, v00, v01, v02, b00, b01, b02, dt)
+    _fp_rows(p, ft, 1, fa10, fa11, fa12, v10, v11, v12, b10, b11, b12, dt)
+    _fp_rows(p, ft, 2, fa20, fa21, fa22, v20, v21, v22, b20, b21, b22, dt)
     nz = E_NOISE
     qg = (e[nz + NZ_GYRO] ** 2) * dt * dt
     qa = (e[nz + NZ_ACCEL] ** 2) * dt * dt
     qbg = (e[nz + NZ_GYRO_BIAS] * dt) ** 2
     qba = (e[nz + NZ_ACCEL_BIAS] * dt) ** 2
     # (F P) F^T: element (i, j) from row j of F, the upper triangle, mirrored
-    for j in range(N_ERR):
-        blk, jj = j // 3, j % 3
+    _fpft_rows(p, ft, 0, fa00, fa01, fa02, v00, v01, v02, b00, b01, b02, dt)
+    _fpft_rows(p, ft, 1, fa10, fa11, fa12, v10, v11, v12, b10, b11, b12, dt)
+    _fpft_rows(p, ft, 2, fa20, fa21, fa22, v20, v21, v22, b20, b21, b22, dt)
+    for j in range(DP, N_ERR):  # dp rows: dt at dv, 1 at dp; the biases: 1
+        jj = j - DP
         for i in range(j + 1):
-            acc = 0.0
-            if blk == 0:
-                for k in range(3):
-                    if fa[jj, k] != 0.0:
-                        acc += fp[i, DTH + k] * fa[jj, k]
-                acc += fp[i, DBG + jj] * mdt
-            elif blk == 1:
-                for k in range(3):
-                    if fva[jj, k] != 0.0:
-                        acc += fp[i, DTH + k] * fva[jj, k]
-                acc += fp[i, DV + jj]
-                for k in range(3):
-                    if fvb[jj, k] != 0.0:
-                        acc += fp[i, DBA + k] * fvb[jj, k]
-            elif blk == 2:
-                acc += fp[i, DV + jj] * dt
-                acc += fp[i, DP + jj]
+            if j < DBG:
+                acc = (0.0 + ft[DV + jj, i] * dt) + ft[DP + jj, i]
             else:
-                acc += fp[i, j]
+                acc = 0.0 + ft[j, i]
             p[i, j] = acc
             p[j, i] = acc
     for i in range(3):
@@ -448,22 +517,25 @@ def _fuse(e: np.ndarray, h: np.ndarray, innov: float, var: float, gate: float, c
         return ratio
     if ch >= 0:
         e[E_FUSED + ch] += 1.0
-    k = ph / s
+    # the gain k = ph / s replaces ph in place, row by row: row i of the update reads ph[j >= i] only
     for i in range(N_ERR):
+        ki = ph[i] / s
         for j in range(i, N_ERR):
-            v = p[i, j] - k[i] * ph[j]
+            v = p[i, j] - ki * ph[j]
             p[i, j] = v
             p[j, i] = v
+        ph[i] = ki
+    k = ph
     for i in range(N_ERR):
         if p[i, i] < 1e-12:
             p[i, i] = 1e-12
-    dx = k * innov
-    _rotate_q(e, dx[DTH], dx[DTH + 1], dx[DTH + 2])
+    # the correction dx = k innov
+    _rotate_q(e, k[DTH] * innov, k[DTH + 1] * innov, k[DTH + 2] * innov)
     for i in range(3):
-        e[E_VEL + i] += dx[DV + i]
-        e[E_POS + i] += dx[DP + i]
-        e[E_BG + i] += dx[DBG + i]
-        e[E_BA + i] += dx[DBA + i]
+        e[E_VEL + i] += k[DV + i] * innov
+        e[E_POS + i] += k[DP + i] * innov
+        e[E_BG + i] += k[DBG + i] * innov
+        e[E_BA + i] += k[DBA + i] * innov
     return ratio
 
 
@@ -473,22 +545,24 @@ def _fuse_vector(
 ) -> None:
     """A body-frame reading of a known NED vector (the earth field; gravity, with the accelerometer
     bias when ``accel``), one axis at a time: predicted R^T ref (+ bias)."""
-    r = np.empty((3, 3))
     h = np.zeros(N_ERR)
-    mb = np.empty(3)
+    n0, n1, n2 = ref_ned[0], ref_ned[1], ref_ned[2]
     for axis in range(3):
-        _rot(e, r)
-        for i in range(3):
-            mb[i] = r[0, i] * ref_ned[0] + r[1, i] * ref_ned[1] + r[2, i] * ref_ned[2]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot_elements(e)
+        mb0 = r00 * n0 + r10 * n1 + r20 * n2
+        mb1 = r01 * n0 + r11 * n1 + r21 * n2
+        mb2 = r02 * n0 + r12 * n1 + r22 * n2
         # d(R^T ref)/d(dθ) = [R^T ref]x
         h[:] = 0.0
         if axis == 0:
-            h[DTH + 1], h[DTH + 2] = -mb[2], mb[1]
+            h[DTH + 1], h[DTH + 2] = -mb2, mb1
+            predicted = mb0
         elif axis == 1:
-            h[DTH], h[DTH + 2] = mb[2], -mb[0]
+            h[DTH], h[DTH + 2] = mb2, -mb0
+            predicted = mb1
         else:
-            h[DTH], h[DTH + 1] = -mb[1], mb[0]
-        predicted = mb[axis]
+            h[DTH], h[DTH + 1] = -mb1, mb0
+            predicted = mb2
         if accel:
             h[DBA + axis] = 1.0
             predicted += e[E_BA + axis]
