@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from common.jit import njit
+from common.rotation import dcm_elements
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -44,25 +45,6 @@ def mass_matrix_inverse(mass_kg: float, inertia_ref_kg_m2: np.ndarray, cm_offset
     m[3:, :3] = mass_kg * c
     m[3:, 3:] = inertia_ref_kg_m2
     return np.linalg.inv(m)
-
-
-@njit
-def dcm_elements(
-    qw: float, qx: float, qy: float, qz: float
-) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """Elements ``(r00, r01, r02, r10, ..., r22)`` of R (body -> NED), row-major, of the unit
-    quaternion (w, x, y, z) [-]. Returned as scalars so that the hot paths allocate nothing."""
-    return (
-        1.0 - 2.0 * (qy * qy + qz * qz),
-        2.0 * (qx * qy - qw * qz),
-        2.0 * (qx * qz + qw * qy),
-        2.0 * (qx * qy + qw * qz),
-        1.0 - 2.0 * (qx * qx + qz * qz),
-        2.0 * (qy * qz - qw * qx),
-        2.0 * (qx * qz - qw * qy),
-        2.0 * (qy * qz + qw * qx),
-        1.0 - 2.0 * (qx * qx + qy * qy),
-    )
 
 
 @njit

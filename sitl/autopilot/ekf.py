@@ -36,6 +36,7 @@ import numpy as np
 
 from common.jit import njit
 from common.layout import Layout
+from common.rotation import dcm_elements
 
 N_ERR = 15  # error-state size
 ALIGN_SAMPLES = 25  # IMU readings averaged for the initial alignment (0.1 s at 250 Hz)
@@ -327,23 +328,6 @@ def set_attitude(e: np.ndarray, q: np.ndarray, sigma_rad: float) -> None:
 
 
 @njit
-def _rot_elements(e: np.ndarray) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """The elements of :func:`_rot` (row-major), as scalars: the same floats, nothing allocated."""
-    w, x, y, z = e[E_Q], e[E_Q + 1], e[E_Q + 2], e[E_Q + 3]
-    return (
-        1 - 2 * (y * y + z * z),
-        2 * (x * y - w * z),
-        2 * (x * z + w * y),
-        2 * (x * y + w * z),
-        1 - 2 * (x * x + z * z),
-        2 * (y * z - w * x),
-        2 * (x * z - w * y),
-        2 * (y * z + w * x),
-        1 - 2 * (x * x + y * y),
-    )
-
-
-@njit
 def _fp_rows(
     p: np.ndarray, ft: np.ndarray, i: int, fa0: float, fa1: float, fa2: float, fva0: float, fva1: float,
     fva2: float, fvb0: float, fvb1: float, fvb2: float, dt: float,
@@ -427,7 +411,7 @@ def _fpft_rows(
 @njit
 def _predict(e: np.ndarray, g: np.ndarray, f: np.ndarray, dt: float) -> None:
     """Strapdown and covariance prediction over ``dt`` [s] with gyro ``g`` and specific force ``f``."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot_elements(e)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_elements(e[E_Q], e[E_Q + 1], e[E_Q + 2], e[E_Q + 3])
     wx, wy, wz = g[0] - e[E_BG], g[1] - e[E_BG + 1], g[2] - e[E_BG + 2]
     ax, ay, az = f[0] - e[E_BA], f[1] - e[E_BA + 1], f[2] - e[E_BA + 2]
     e[E_RATES], e[E_RATES + 1], e[E_RATES + 2] = wx, wy, wz
@@ -548,7 +532,7 @@ def _fuse_vector(
     h = np.zeros(N_ERR)
     n0, n1, n2 = ref_ned[0], ref_ned[1], ref_ned[2]
     for axis in range(3):
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot_elements(e)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_elements(e[E_Q], e[E_Q + 1], e[E_Q + 2], e[E_Q + 3])
         mb0 = r00 * n0 + r10 * n1 + r20 * n2
         mb1 = r01 * n0 + r11 * n1 + r21 * n2
         mb2 = r02 * n0 + r12 * n1 + r22 * n2
