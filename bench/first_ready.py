@@ -25,6 +25,7 @@ import argparse
 import collections
 import glob
 import json
+import math
 import os
 import socket
 import subprocess
@@ -174,6 +175,10 @@ def main() -> None:
     ap.add_argument("--answer-window", type=float, default=0.0, metavar="S",
                     help="[s] keep asking after the first answer and time every answer")  # fmt: skip
     args = ap.parse_args()
+    for name, value, low, high in (("--timeout", args.timeout, 1.0, 3600.0),
+                                   ("--answer-window", args.answer_window, 0.0, 3600.0)):  # fmt: skip
+        if not (math.isfinite(value) and low <= value <= high):
+            ap.error(f"{name} must be a number of seconds in [{low:g}, {high:g}], not {value}")
     tree = Path(args.tree).resolve()
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache, \
             tempfile.TemporaryDirectory(prefix="compile-trace-") as trace:  # fmt: skip
